@@ -1,0 +1,157 @@
+"""Time one CAS decision (`vessel_agent.cas.decide`) per prediction step and backend.
+
+The paper's control set (99 candidates, 15 s horizon), 30 obstacles (3 of them moving) and
+2 peers, every obstacle inside the safety range so none is dropped. Each (step, backend)
+runs in its own process pinned to CPU 0, so that the numpy backend never imports numba
+(``FLEET_NO_NUMBA=1``) and start-up is measured as a vessel process would pay it.
+
+Prints two markdown tables: decision time, and start-up (import plus the first decision)
+with a cold numba cache, a warm one, and numpy. Run as ``python benchmarks/decision.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+STEPS = (0.5, 0.2)
+PLANT_STEP = 0.05  # the plant's physics step (`Run.physics_step`)
+
+
+def scenario(seed: int = 7):  # noqa: ANN201 - imports are deferred to time them
+    """States, obstacles (M, 5) and peers for the benchmark, seeded."""
+    import numpy as np
+
+    from fleet.model import initial_state
+    from vessel_agent.cas import Peer
+
+    rng = np.random.default_rng(seed)
+    obstacles = np.zeros((30, 5))
+    obstacles[:, 0] = rng.uniform(40.0, 400.0, 30)
+    obstacles[:, 1] = rng.uniform(-200.0, 200.0, 30)
+    obstacles[:, 2] = rng.uniform(5.0, 25.0, 30)
+    obstacles[:3, 3:] = rng.uniform(-5.0, 5.0, (3, 2))  # 3 movers
+    states = []
+    for _ in range(16):
+        x0 = initial_state(0.0, rng.uniform(-20.0, 20.0), rng.uniform(-0.3, 0.3))
+        x0[3], x0[5], x0[8] = rng.uniform(6.0, 9.0), rng.uniform(-0.05, 0.05), 3000.0
+        states.append(x0)
+    times = np.arange(31) * 0.5
+    peers = [
+        Peer("f1", times, np.c_[-30.0 + 8.0 * times, -30.0 + 0.5 * times], 3.51 + 10.0),
+        Peer("f2", times, np.c_[-30.0 + 8.0 * times, 30.0 - 0.5 * times], 3.51 + 10.0),
+    ]
+    return states, obstacles, peers
+
+
+def worker(step: float, decisions: int, warmup: int) -> dict:
+    """Time decisions at one prediction step in this process; return the numbers."""
+    t_start = time.perf_counter()
+    import numpy as np
+
+    from fleet import kernels
+    from fleet.model import rollout
+    from fleet.params import Controller, VesselModel
+    from vessel_agent import control_set
+    from vessel_agent.cas import decide
+
+    t_import = time.perf_counter()
+    p = VesselModel()
+    c = dataclasses.replace(Controller(), prediction_step=step)
+    states, obstacles, peers = scenario()
+    target = np.array([1500.0, 0.0])
+    last = (0.0, 3000.0)
+
+    t0 = time.perf_counter()
+    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0)
+    t_first = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    decide(states[0], last, target, obstacles, peers, p, c, 1.0)
+    t_second = time.perf_counter() - t1
+
+    for i in range(warmup):
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
+    samples = np.empty(decisions)
+    for i in range(decisions):
+        t0 = time.perf_counter()
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
+        samples[i] = time.perf_counter() - t0
+
+    cmds = control_set.candidates(last[0], last[1], p, c, 1.0)
+    error = 0.0
+    for x0 in states:
+        fine = rollout(x0, cmds, p, c.horizon, PLANT_STEP)[:, -1]
+        coarse = rollout(x0, cmds, p, c.horizon, step)[:, -1]
+        error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
+    return {
+        "backend": "numba" if kernels.AVAILABLE else "numpy",
+        "step": step,
+        "candidates": first.candidates,
+        "median_ms": float(np.median(samples)) * 1e3,
+        "p99_ms": float(np.percentile(samples, 99)) * 1e3,
+        "max_ms": float(samples.max()) * 1e3,
+        "error_m": error,
+        "import_s": t_import - t_start,
+        "first_s": t_first,
+        "second_ms": t_second * 1e3,
+    }
+
+
+def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str) -> dict:
+    """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
+    env.pop("FLEET_NO_NUMBA", None)
+    if not numba:
+        env["FLEET_NO_NUMBA"] = "1"
+    cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main(decisions: int, warmup: int) -> int:
+    rows = []
+    startup = []
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache_dir:
+        for step in STEPS:
+            # A fresh cache directory per step: the first numba run compiles, the second loads.
+            step_cache = os.path.join(cache_dir, f"step-{step}")
+            cold = spawn(step, True, decisions, warmup, step_cache)
+            warm = spawn(step, True, decisions, warmup, step_cache)
+            plain = spawn(step, False, decisions, warmup, step_cache)
+            rows += [warm, plain]
+            startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
+
+    print(f"{rows[0]['candidates']} candidates, 15 s horizon, 30 obstacles (3 moving), 2 peers; "
+          f"{decisions} decisions after {warmup} warm-up, one process per row, pinned to CPU 0.\n")
+    print("| step (s) | backend | median (ms) | p99 (ms) | max (ms) | rollout error at 15 s (m) |")
+    print("|---:|---|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['step']} | {r['backend']} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | {r['max_ms']:.2f} | "
+              f"{r['error_m']:.4f} |")
+    print("\nStart-up per process: imports, then the first and second decision.\n")
+    print("| step (s) | run | import (s) | first decision (s) | second decision (ms) |")
+    print("|---:|---|---:|---:|---:|")
+    for name, r in startup:
+        print(f"| {r['step']} | {name} | {r['import_s']:.3f} | {r['first_s']:.3f} | {r['second_ms']:.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--decisions", type=int, default=2000)
+    parser.add_argument("--warmup", type=int, default=100)
+    parser.add_argument("--worker", type=float, default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker is not None:
+        os.sched_setaffinity(0, {0})
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup)))
+        sys.exit(0)
+    sys.exit(main(args.decisions, args.warmup))

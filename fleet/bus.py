@@ -1,0 +1,198 @@
+"""The bus interface, the in-memory bus, and key matching.
+
+A bus moves messages between nodes: `publish`, `subscribe`, liveliness tokens and their
+watchers, and a queryable for the scenario. Two implementations share this interface: the
+in-memory one here (every node of a run in one process, for fast deterministic tests) and
+the Zenoh one in `fleet.zenoh_bus`. Both encode and decode every message with the real
+codec, so the in-memory bus tests the wire format too.
+
+Callbacks run on the bus's own thread (Zenoh's, or the publisher's here): they must be
+short and must not call back into the bus; nodes hand messages to a queue.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import logging
+import threading
+from abc import ABC, abstractmethod
+from collections import Counter
+from collections.abc import Callable
+from typing import Any
+
+from fleet import messages
+
+log = logging.getLogger(__name__)
+
+Handler = Callable[[Any], None]
+Watcher = Callable[[str, bool], None]
+
+
+def matches(pattern: str, key: str) -> bool:
+    """Zenoh-style key matching: `*` is one chunk, `**` any number of chunks."""
+    if "**" in pattern:
+        prefix = pattern.split("**")[0].rstrip("/")
+        return key == prefix or key.startswith(prefix + "/")
+    pp, kp = pattern.split("/"), key.split("/")
+    return len(pp) == len(kp) and all(a == "*" or fnmatch.fnmatchcase(b, a) and "*" not in b for a, b in zip(pp, kp))
+
+
+class Bus(ABC):
+    """What a node needs from the middleware."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.rejected: Counter[str] = Counter()  # by claimed sender or key
+        self._logged: set[str] = set()
+        self._lock = threading.Lock()
+
+    def reject(self, key: str, reason: str) -> None:
+        """Count a malformed message and log it once per source."""
+        source = messages.Keys.vessel_of(key) or key
+        with self._lock:
+            self.rejected[source] += 1
+            first = source not in self._logged
+            self._logged.add(source)
+        if first:
+            log.warning("%s: dropped a malformed message on %s: %s", self.name, key, reason)
+
+    def deliver(self, key: str, payload: bytes, expect: type | None, handler: Handler) -> None:
+        """Decode a payload for a subscriber, or count and drop it; never raise."""
+        try:
+            msg = messages.decode(payload, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
+        except messages.Rejected as exc:
+            self.reject(key, str(exc))
+            return
+        handler(msg)
+
+    @abstractmethod
+    def publish(self, key: str, msg: Any) -> None: ...
+
+    @abstractmethod
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        """Put bytes on a key as they are (for tests that feed the bus garbage)."""
+
+    @abstractmethod
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None: ...
+
+    @abstractmethod
+    def token(self, key: str) -> None:
+        """Declare a liveliness token, held until the bus closes."""
+
+    @abstractmethod
+    def watch(self, pattern: str, watcher: Watcher) -> None:
+        """Call watcher(key, alive) for every token matching, present ones included."""
+
+    @abstractmethod
+    def serve(self, key: str, payload: bytes) -> None:
+        """Answer queries on key with payload."""
+
+    @abstractmethod
+    def query(self, key: str, timeout: float) -> bytes | None: ...
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+_VESSEL_KINDS = (messages.Command, messages.Report)
+
+
+class Hub:
+    """The shared medium of in-memory buses in one process."""
+
+    def __init__(self) -> None:
+        self.lock = threading.RLock()
+        self.subs: list[tuple[str, Callable[[str, bytes], None], MemoryBus]] = []
+        self.tokens: dict[str, MemoryBus] = {}
+        self.watchers: list[tuple[str, Watcher, MemoryBus]] = []
+        self.served: dict[str, bytes] = {}
+
+
+class MemoryBus(Bus):
+    """One node's handle on a `Hub`: delivery is synchronous, in the publisher's thread."""
+
+    def __init__(self, hub: Hub, name: str) -> None:
+        super().__init__(name)
+        self.hub = hub
+        self.closed = False
+
+    def publish(self, key: str, msg: Any) -> None:
+        self.publish_raw(key, messages.encode(msg))
+
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        with self.hub.lock:
+            targets = [cb for pat, cb, owner in self.hub.subs if not owner.closed and matches(pat, key)]
+        for cb in targets:
+            cb(key, payload)
+
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None:
+        def on_sample(key: str, payload: bytes) -> None:
+            self.deliver(key, payload, expect, handler)
+
+        with self.hub.lock:
+            self.hub.subs.append((pattern, on_sample, self))
+
+    def token(self, key: str) -> None:
+        with self.hub.lock:
+            self.hub.tokens[key] = self
+            watchers = [w for pat, w, owner in self.hub.watchers if not owner.closed and matches(pat, key)]
+        for w in watchers:
+            w(key, True)
+
+    def watch(self, pattern: str, watcher: Watcher) -> None:
+        with self.hub.lock:
+            self.hub.watchers.append((pattern, watcher, self))
+            present = [k for k in self.hub.tokens if matches(pattern, k)]
+        for k in present:
+            watcher(k, True)
+
+    def serve(self, key: str, payload: bytes) -> None:
+        with self.hub.lock:
+            self.hub.served[key] = payload
+
+    def query(self, key: str, timeout: float) -> bytes | None:
+        with self.hub.lock:
+            return self.hub.served.get(key)
+
+    def close(self) -> None:
+        with self.hub.lock:
+            if self.closed:
+                return
+            self.closed = True
+            gone = [k for k, owner in self.hub.tokens.items() if owner is self]
+            for k in gone:
+                del self.hub.tokens[k]
+            watchers = [(pat, w) for pat, w, owner in self.hub.watchers if not owner.closed]
+        for k in gone:
+            for pat, w in watchers:
+                if matches(pat, k):
+                    w(k, False)
+
+
+class Inbox:
+    """A node's queue of received messages, filled from bus callbacks, drained by its loop."""
+
+    def __init__(self) -> None:
+        import queue
+
+        self._queue: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self._empty = queue.Empty
+
+    def put(self, tag: str, item: Any) -> None:
+        self._queue.put((tag, item))
+
+    def handler(self, tag: str) -> Handler:
+        """A bus handler that queues each message under `tag`."""
+        return lambda msg: self._queue.put((tag, msg))
+
+    def get(self, timeout: float) -> tuple[str, Any] | None:
+        try:
+            return self._queue.get(timeout=timeout)
+        except self._empty:
+            return None

@@ -1,0 +1,280 @@
+"""Compiled scalar-loop versions of the two hot loops of a decision, when numba is there.
+
+The numpy code in `fleet.model.rollout` and `vessel_agent.cost.safety` stays the reference;
+these kernels repeat its arithmetic in the same order, one candidate at a time, so the two
+paths agree to rounding (bit for bit where the same operations are used). This is the only
+module that imports numba. `AVAILABLE` is False when numba is missing or the environment
+sets ``FLEET_NO_NUMBA=1``; the kernels are then plain Python functions (correct, slow) and
+the callers use numpy instead. `REASON` says why it is off.
+
+Kernels compile on first call and cache the machine code in ``__pycache__`` (cache=True),
+so a vessel process pays the compile once per installation, then only a cache load.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+AVAILABLE = False
+REASON = ""
+
+if os.environ.get("FLEET_NO_NUMBA", "") == "1":
+    REASON = "FLEET_NO_NUMBA=1"
+else:
+    try:
+        import numba
+    except ImportError as exc:  # numba is declared, but the numpy path must still run
+        REASON = f"numba not importable: {exc}"
+    else:
+        AVAILABLE = True
+
+
+def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    if AVAILABLE:
+        return numba.njit(cache=True, nogil=True)(fn)
+    return fn
+
+
+@_jit
+def rollout(
+    x0: np.ndarray,
+    cmds: np.ndarray,
+    gear: np.ndarray,
+    h: float,
+    thrust_coef: float,
+    diameter4: float,
+    k_t: float,
+    rpm_rate: float,
+    steering_gain: float,
+    max_delta: float,
+    mass: np.ndarray,
+    yaw_sign: float,
+    half_length: float,
+    coriolis: np.ndarray,
+    damping: np.ndarray,
+    e_half: np.ndarray,
+) -> np.ndarray:
+    """`fleet.model.rollout` in one compiled pass over time (eq. 1-3).
+
+    x0: (9,); cmds: (K, 2) of (delta rad, n r/min); gear: (2S+1, 2, 2) steering-gear
+    transitions at every half step (`fleet.model.gear_transition`); h: step, s;
+    thrust_coef = (1 - t) rho; diameter4 = D^4; mass: (3,) m11, m22, m33;
+    half_length = L / 2; coriolis, damping, e_half: (3,) as in `fleet.model`
+    -> (K, S+1, 9).
+
+    The arithmetic is numpy's (`fleet.model._rollout_numpy`), operation for operation,
+    so the two agree bit for bit. Unlike numpy, nothing of size (K, S) is kept besides
+    the result: the forces of one step, the Lawson RK4 and the pose quadrature of that
+    step are done before the next, with the candidates in the inner loops.
+    """
+    k_count = cmds.shape[0]
+    s_count = (gear.shape[0] - 1) // 2
+    out = np.empty((k_count, s_count + 1, 9))
+    c0, c1, c2 = coriolis[0], coriolis[1], coriolis[2]
+    d0, d1, d2 = damping[0], damping[1], damping[2]
+    eh0, eh1, eh2 = e_half[0], e_half[1], e_half[2]
+    ef0, ef1, ef2 = eh0 * eh0, eh1 * eh1, eh2 * eh2
+    he0, he1, he2 = h * eh0, h * eh1, h * eh2
+    te0, te1, te2 = 2.0 * eh0, 2.0 * eh1, 2.0 * eh2
+    h2, h6, h8, h24 = h / 2.0, h / 6.0, h / 8.0, h / 24.0
+    args = (x0, cmds, gear, h2, thrust_coef, diameter4, k_t, rpm_rate, steering_gain, max_delta, mass)
+    f_start = np.empty((3, k_count))  # thrust terms per unit mass at t, t + h/2, t + h
+    f_mid = np.empty((3, k_count))
+    f_end = np.empty((3, k_count))
+    z = np.empty((3, k_count))  # u, v, r at the step's start and end
+    z_next = np.empty((3, k_count))
+    k1 = np.empty((3, k_count))  # the RK4 first stage at the step's start and end
+    k1_next = np.empty((3, k_count))
+    dz = np.empty((3, k_count))  # d(u, v, r)/dt at the step's start and end
+    dz_next = np.empty((3, k_count))
+    sums = np.zeros((3, k_count))  # running Simpson sums of psi, x, y
+    course = np.empty((2, k_count))  # x', y' at the step's start
+
+    _force_row(0, *args, yaw_sign, half_length, f_start, out)
+    cos_start, sin_start = math.cos(x0[2]), math.sin(x0[2])
+    for k in range(k_count):
+        u, v, r = x0[3], x0[4], x0[5]
+        z[0, k], z[1, k], z[2, k] = u, v, r
+        k1[0, k] = c0 * v * r + f_start[0, k]
+        k1[1, k] = c1 * u * r + f_start[1, k]
+        k1[2, k] = c2 * u * v + f_start[2, k]
+        dz[0, k] = k1[0, k] - d0 * u
+        dz[1, k] = k1[1, k] - d1 * v
+        dz[2, k] = k1[2, k] - d2 * r
+        course[0, k] = u * cos_start - v * sin_start
+        course[1, k] = u * sin_start + v * cos_start
+        out[k, 0, 0], out[k, 0, 1], out[k, 0, 2] = x0[0], x0[1], x0[2]
+        out[k, 0, 3], out[k, 0, 4], out[k, 0, 5] = u, v, r
+
+    for s in range(s_count):
+        j = 2 * s
+        _force_row(j + 1, *args, yaw_sign, half_length, f_mid, out)
+        _force_row(j + 2, *args, yaw_sign, half_length, f_end, out)
+        for k in range(k_count):
+            u, v, r = z[0, k], z[1, k], z[2, k]
+            k1u, k1v, k1r = k1[0, k], k1[1, k], k1[2, k]
+            # numpy's order: coriolis * z[(v, u, u)] * z[(r, r, v)] + force.
+            au = eh0 * (u + h2 * k1u)
+            av = eh1 * (v + h2 * k1v)
+            ar = eh2 * (r + h2 * k1r)
+            k2u = c0 * av * ar + f_mid[0, k]
+            k2v = c1 * au * ar + f_mid[1, k]
+            k2r = c2 * au * av + f_mid[2, k]
+            ezu = eh0 * u
+            ezv = eh1 * v
+            ezr = eh2 * r
+            bu = ezu + h2 * k2u
+            bv = ezv + h2 * k2v
+            br = ezr + h2 * k2r
+            k3u = c0 * bv * br + f_mid[0, k]
+            k3v = c1 * bu * br + f_mid[1, k]
+            k3r = c2 * bu * bv + f_mid[2, k]
+            cu = eh0 * ezu + he0 * k3u
+            cv = eh1 * ezv + he1 * k3v
+            cr = eh2 * ezr + he2 * k3r
+            k4u = c0 * cv * cr + f_end[0, k]
+            k4v = c1 * cu * cr + f_end[1, k]
+            k4r = c2 * cu * cv + f_end[2, k]
+            un = ef0 * u + h6 * (ef0 * k1u + te0 * (k2u + k3u) + k4u)
+            vn = ef1 * v + h6 * (ef1 * k1v + te1 * (k2v + k3v) + k4v)
+            rn = ef2 * r + h6 * (ef2 * k1r + te2 * (k2r + k3r) + k4r)
+            z_next[0, k], z_next[1, k], z_next[2, k] = un, vn, rn
+            k1_next[0, k] = c0 * vn * rn + f_end[0, k]
+            k1_next[1, k] = c1 * un * rn + f_end[1, k]
+            k1_next[2, k] = c2 * un * vn + f_end[2, k]
+            dz_next[0, k] = k1_next[0, k] - d0 * un
+            dz_next[1, k] = k1_next[1, k] - d1 * vn
+            dz_next[2, k] = k1_next[2, k] - d2 * rn
+        # Cubic Hermite midpoints of u, v, r, then Simpson's rule for psi, x, y. The sums
+        # start from zero and add the initial pose after, as numpy's cumsum does.
+        for k in range(k_count):
+            u0, v0, r0 = z[0, k], z[1, k], z[2, k]
+            u1, v1, r1 = z_next[0, k], z_next[1, k], z_next[2, k]
+            um = 0.5 * (u0 + u1) + h8 * (dz[0, k] - dz_next[0, k])
+            vm = 0.5 * (v0 + v1) + h8 * (dz[1, k] - dz_next[1, k])
+            rm = 0.5 * (r0 + r1) + h8 * (dz[2, k] - dz_next[2, k])
+            psi0 = out[k, s, 2]
+            sums[0, k] += h6 * (r0 + 4.0 * rm + r1)
+            psi1 = sums[0, k] + x0[2]
+            psi_m = psi0 + h24 * (5.0 * r0 + 8.0 * rm - r1)
+            cos1, sin1 = math.cos(psi1), math.sin(psi1)
+            cos_m, sin_m = math.cos(psi_m), math.sin(psi_m)
+            xd1 = u1 * cos1 - v1 * sin1
+            yd1 = u1 * sin1 + v1 * cos1
+            xd_m = um * cos_m - vm * sin_m
+            yd_m = um * sin_m + vm * cos_m
+            sums[1, k] += h6 * (course[0, k] + 4.0 * xd_m + xd1)
+            sums[2, k] += h6 * (course[1, k] + 4.0 * yd_m + yd1)
+            course[0, k], course[1, k] = xd1, yd1
+            out[k, s + 1, 0] = sums[1, k] + x0[0]
+            out[k, s + 1, 1] = sums[2, k] + x0[1]
+            out[k, s + 1, 2] = psi1
+            out[k, s + 1, 3], out[k, s + 1, 4], out[k, s + 1, 5] = u1, v1, r1
+        z, z_next = z_next, z
+        k1, k1_next = k1_next, k1
+        dz, dz_next = dz_next, dz
+        f_start, f_end = f_end, f_start
+    return out
+
+
+@_jit
+def _force_row(
+    j: int,
+    x0: np.ndarray,
+    cmds: np.ndarray,
+    gear: np.ndarray,
+    h2: float,
+    thrust_coef: float,
+    diameter4: float,
+    k_t: float,
+    rpm_rate: float,
+    steering_gain: float,
+    max_delta: float,
+    mass: np.ndarray,
+    yaw_sign: float,
+    half_length: float,
+    force: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Thruster speed, gear angle and the thrust terms per unit mass at t = j h/2, into
+    force (3, K); at a step boundary (j even) the actuator columns of `out` as well."""
+    t = j * h2
+    lo = -rpm_rate * t
+    hi = rpm_rate * t
+    n0, dr0, drd0 = x0[8], x0[6], x0[7]
+    e00, e01, e10, e11 = gear[j, 0, 0], gear[j, 0, 1], gear[j, 1, 0], gear[j, 1, 1]
+    boundary = j % 2 == 0
+    s = j // 2
+    last_angle = np.nan
+    cos_dr = 0.0
+    sin_dr = 0.0
+    for k in range(cmds.shape[0]):
+        n = n0 + min(max(cmds[k, 1] - n0, lo), hi)
+        target = steering_gain * cmds[k, 0]
+        err0 = dr0 - target
+        angle = min(max(target + e00 * err0 + e01 * drd0, -max_delta), max_delta)
+        # Candidates are grouped by steering command, and share its angle: reuse the trig.
+        if angle != last_angle:
+            cos_dr = math.cos(angle)
+            sin_dr = math.sin(angle)
+            last_angle = angle
+        n_rps = n / 60.0
+        thrust = thrust_coef * n_rps * n_rps * diameter4 * k_t
+        force[0, k] = thrust * cos_dr / mass[0]
+        side = thrust * sin_dr
+        force[1, k] = side / mass[1]
+        force[2, k] = yaw_sign * side * half_length / mass[2]
+        if boundary:
+            out[k, s, 6] = angle
+            out[k, s, 7] = e10 * err0 + e11 * drd0
+            out[k, s, 8] = n
+
+
+@_jit
+def min_edge(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Least centre distance minus obstacle radius along each rollout, m.
+
+    traj: (K, S+1, 9) with x, y in columns 0, 1; tracks: (S+1, M, 2); radii: (M,) m
+    -> (K,); +inf when M = 0. A NaN among a candidate's distances gives NaN, as numpy's
+    min does; otherwise the result equals `vessel_agent.cost._min_edge_numpy` bit for bit:
+    sqrt and the subtraction of a radius are monotone in floating point, so
+    min_s (sqrt(d2) - r) == sqrt(min_s d2) - r exactly, and the square root is taken once
+    per (candidate, obstacle) instead of once per time step.
+    """
+    k_count, s_total = traj.shape[0], traj.shape[1]
+    m_count = tracks.shape[1]
+    # Positions as (S+1, K), so that the candidate loop is innermost and contiguous.
+    xs = np.empty((s_total, k_count))
+    ys = np.empty((s_total, k_count))
+    for k in range(k_count):
+        for s in range(s_total):
+            xs[s, k] = traj[k, s, 0]
+            ys[s, k] = traj[k, s, 1]
+    closest = np.full((m_count, k_count), np.inf)  # least squared centre distance
+    nan = np.zeros(k_count, dtype=np.bool_)
+    for s in range(s_total):
+        for m in range(m_count):
+            ox = tracks[s, m, 0]
+            oy = tracks[s, m, 1]
+            row = closest[m]
+            for k in range(k_count):
+                dx = xs[s, k] - ox
+                dy = ys[s, k] - oy
+                d2 = dx * dx + dy * dy
+                row[k] = d2 if d2 < row[k] else row[k]
+                nan[k] |= d2 != d2
+    out = np.full(k_count, np.inf)
+    for m in range(m_count):
+        for k in range(k_count):
+            edge = math.sqrt(closest[m, k]) - radii[m]
+            out[k] = edge if edge < out[k] else out[k]
+            nan[k] |= edge != edge
+    for k in range(k_count):
+        if nan[k]:
+            out[k] = np.nan
+    return out

@@ -1,0 +1,246 @@
+"""Starting, watching and stopping the nodes of a run.
+
+`run_memory` runs every node in this process over the in-memory bus (a thread each);
+`run_zenoh` starts every node as its own OS process over Zenoh.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fleet.bus import Hub, MemoryBus
+from fleet.params import Scenario
+from vessel_agent import node as agent_node
+from world_sim import obstacle_node, sim_node
+
+log = logging.getLogger(__name__)
+
+Progress = Callable[[float, float], None]
+
+
+def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None) -> dict:
+    """Run every node of a scenario in this process over the in-memory bus; return metrics."""
+    name = run_name or scenario.run.name
+    hub = Hub()
+    threads: list[threading.Thread] = []
+    failures: list[BaseException] = []
+
+    def guard(target: Callable[[], None], bus: MemoryBus) -> Callable[[], None]:
+        def body() -> None:
+            try:
+                target()
+            except BaseException as exc:  # a node's crash ends its thread, and is reported
+                log.exception("node %s failed", bus.name)
+                failures.append(exc)
+            finally:
+                bus.close()
+
+        return body
+
+    gen_bus = MemoryBus(hub, obstacle_node.NAME)
+    threads.append(threading.Thread(target=guard(lambda: obstacle_node.run(gen_bus, scenario, name), gen_bus), daemon=True))
+    for v in scenario.vessels:
+        bus = MemoryBus(hub, f"vessel-agent:{v.id}")
+        threads.append(
+            threading.Thread(target=guard(lambda b=bus, vid=v.id: agent_node.run(b, scenario, vid, name), bus), daemon=True)
+        )
+    sim_bus = MemoryBus(hub, sim_node.NAME)
+    sim = sim_node.Simulator(sim_bus, scenario, name, out_dir, meta={"bus": "memory", "clock": "lockstep"})
+    for th in threads:
+        th.start()
+    try:
+        result = sim.run(progress)
+    finally:
+        sim_bus.close()
+    for th in threads:
+        th.join(timeout=5.0)
+    if failures:
+        raise RuntimeError(f"a node failed: {failures[0]!r}")
+    # One OS process ran every node: metrics list it once.
+    result["nodes"] = result["nodes"][:1]
+    result["nodes"][0]["name"] = "fleet (memory bus)"
+    if out_dir is not None:
+        (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+# --- one OS process per node, over Zenoh -------------------------------------------------
+
+STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: ask the kernel for SIGTERM when the launcher dies."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+@dataclass
+class Child:
+    """A node process of the run."""
+
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen | None = None
+    critical: bool = False  # the run cannot go on without it
+    log: list[str] = field(default_factory=list)
+
+    def start(self, env: dict[str, str], log_dir: Path) -> None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        stream = open(log_dir / f"{self.name.replace(':', '-')}.log", "wb")
+        self.proc = subprocess.Popen(
+            self.argv, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+            start_new_session=True, preexec_fn=_die_with_parent,
+        )
+        stream.close()
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+
+
+def node_argv(module: str, *args: str) -> list[str]:
+    """A fresh interpreter running a node's entry point (never a fork of this process)."""
+    return [sys.executable, "-m", module, *args]
+
+
+def stop_all(children: list[Child], grace: float = STOP_GRACE) -> None:
+    """SIGTERM every child's process group, then SIGKILL what is left after `grace`."""
+    for ch in children:
+        ch.stop()
+    deadline = time.monotonic() + grace
+    for ch in children:
+        if ch.proc is None:
+            continue
+        try:
+            ch.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+        try:
+            os.killpg(ch.proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        ch.proc.wait()
+
+
+def plan_children(scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict) -> list[Child]:
+    """The processes of a run on this machine: the simulator listens, the others connect to it."""
+    endpoint = f"tcp/127.0.0.1:{port}"
+    common = ["--run", run_name, "--connect", endpoint]
+    sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--listen", endpoint, "--meta", json.dumps(meta)]
+    if realtime:
+        sim_args += ["--realtime", str(realtime)]
+    children = [
+        Child(sim_node.NAME, node_argv("world_sim.main", *sim_args), critical=True),
+        Child(obstacle_node.NAME, node_argv("world_sim.obstacle_main", *common), critical=True),
+    ]
+    return children
+
+
+def run_zenoh(
+    scenario: Scenario,
+    out_dir: Path,
+    progress: Progress | None = None,
+    realtime: float | None = None,
+    viz: str = "none",
+    run_name: str | None = None,
+    startup_timeout: float = 60.0,
+    extra_children: list[Child] | None = None,
+) -> dict:
+    """Run every node as its own OS process over Zenoh on this machine; return metrics.
+
+    Waits for the nodes on their liveliness tokens; stops every child on completion, on
+    Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
+    exit of its own; an agent killed by a signal is a fault the run survives).
+    """
+    from fleet import messages, zenoh_bus
+
+    name = run_name or f"{scenario.run.name}-{os.getpid()}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # The simulator reads the scenario as run (overrides applied) from the run directory.
+    scenario_file = out_dir / "scenario.toml"
+    scenario_file.write_text(scenario.text)
+    port = zenoh_bus.free_port()
+    meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
+    children = plan_children(scenario_file, name, out_dir, port, realtime, meta)
+    common = ["--run", name, "--connect", f"tcp/127.0.0.1:{port}"]
+    for v in scenario.vessels:
+        args = ["--id", v.id, *common] + (["--realtime"] if realtime else [])
+        children.append(Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *args)))
+    children += extra_children or []
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    started = time.monotonic()
+    for ch in children:
+        ch.start(env, out_dir / "logs")
+    keys = messages.Keys(name)
+    ticks: list[float] = []
+    alive: set[str] = set()
+    try:
+        with zenoh_bus.ZenohBus("fleet", zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"])) as bus:
+            bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
+            bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))
+            sim = children[0]
+            wanted = {keys.alive("world-sim", sim_node.NAME), keys.alive("obstacle-gen", obstacle_node.NAME)}
+            wanted |= {keys.alive("agent", v.id) for v in scenario.vessels}
+            while not wanted <= alive:
+                _check_children(children, during_startup=True)
+                if time.monotonic() - started > startup_timeout:
+                    missing = sorted(k.rsplit("/", 1)[-1] for k in wanted - alive)
+                    raise RuntimeError(f"nodes did not come up within {startup_timeout:.0f} s: {', '.join(missing)}")
+                time.sleep(0.02)
+            while sim.proc is not None and sim.proc.poll() is None:
+                _check_children(children, during_startup=False)
+                if progress is not None and ticks:
+                    progress(ticks[-1], scenario.run.duration)
+                time.sleep(0.05)
+            if sim.proc is not None and sim.proc.returncode != 0:
+                raise RuntimeError(f"world-sim exited with status {sim.proc.returncode}; see {out_dir / 'logs'}")
+    finally:
+        stop_all(children)
+    metrics_file = out_dir / "metrics.json"
+    if not metrics_file.exists():
+        raise RuntimeError(f"world-sim wrote no metrics; see {out_dir / 'logs'}")
+    result = json.loads(metrics_file.read_text())
+    reported = {n["name"]: n for n in result.get("nodes", [])}
+    host = socket.gethostname()
+    result["nodes"] = [
+        reported.get(ch.name, {"name": ch.name, "pid": ch.proc.pid if ch.proc else None, "host": host}) | {"exit": ch.proc.returncode if ch.proc else None}
+        for ch in children
+    ]
+    result["wall_time_total"] = round(time.monotonic() - started, 3)
+    metrics_file.write_text(json.dumps(result, indent=2) + "\n")
+    if progress is not None:
+        progress(result["sim_time"], scenario.run.duration)
+    return result
+
+
+def _check_children(children: list[Child], during_startup: bool) -> None:
+    """Raise if a child crashed: any exit of a critical node, a non-zero exit of an agent."""
+    for ch in children:
+        if ch.proc is None:
+            continue
+        code = ch.proc.poll()
+        if code is None:
+            continue
+        if ch.critical and code != 0:
+            raise RuntimeError(f"{ch.name} exited with status {code}")
+        if code > 0 or (during_startup and code != 0):
+            raise RuntimeError(f"{ch.name} crashed (exit status {code})")

@@ -1,0 +1,307 @@
+"""Every wire type, the msgpack codec and the key expressions: the one owner of the wire format.
+
+A message is a frozen dataclass with a `KIND` tag. On the wire it is a msgpack map::
+
+    {"v": SCHEMA, "kind": KIND, "from": sender, ...fields}
+
+numpy arrays travel as ``{"shape": [...], "data": <float64 little-endian bytes>}``, so a
+float crosses the bus bit for bit. `decode` never trusts its input: anything malformed,
+of another schema version, of an unexpected kind, or claiming a sender other than the one
+its key names raises `Rejected`, which the bus counts and drops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import MISSING, dataclass, field, fields
+from typing import Any, ClassVar
+
+import msgpack
+import numpy as np
+
+SCHEMA = 1
+
+
+class Rejected(ValueError):
+    """A payload that is not a valid message of the expected kind and sender."""
+
+
+@dataclass(frozen=True)
+class Tick:
+    """The simulator opens control tick k at time t; `alive` lists the agents it waits for."""
+
+    KIND: ClassVar[str] = "tick"
+    sender: str
+    k: int
+    t: float
+    alive: tuple[str, ...] = ()
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class State:
+    """One vessel's true state at tick k, and the other vessels it sees by radar.
+
+    x: (9,) the model state; contacts: (C, 4) x, y, course, speed, one row per contact_ids.
+    """
+
+    KIND: ClassVar[str] = "state"
+    sender: str
+    k: int
+    t: float
+    vessel: str
+    x: np.ndarray
+    contact_ids: tuple[str, ...] = ()
+    contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Every obstacle at tick k: (M, 5) of x, y, radius, vx, vy."""
+
+    KIND: ClassVar[str] = "obstacles"
+    sender: str
+    k: int
+    t: float
+    ids: tuple[str, ...]
+    circles: np.ndarray
+
+
+@dataclass(frozen=True)
+class Command:
+    """A vessel's actuator command for tick k and what the decision reports about itself.
+
+    delta rad, n r/min; target: (2,) the point it steers for; T: decision time, s.
+    """
+
+    KIND: ClassVar[str] = "command"
+    sender: str
+    k: int
+    t: float
+    delta: float
+    n: float
+    target: np.ndarray
+    T: float
+    arrived: bool = False
+    fallback: bool = False
+    peer_modes: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Report:
+    """What a vessel tells its peers at tick k: pose, thruster, plan (J, 2) every plan_step s."""
+
+    KIND: ClassVar[str] = "report"
+    sender: str
+    k: int
+    t: float
+    role: str
+    x: float
+    y: float
+    course: float
+    speed: float
+    n: float
+    arrived: bool
+    plan: np.ndarray
+    plan_step: float
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened: collision, goal, formation_change, fault, leader_change."""
+
+    KIND: ClassVar[str] = "event"
+    sender: str
+    t: float
+    kind: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Stats:
+    """A process's counters at the end of a run, and where it ran."""
+
+    KIND: ClassVar[str] = "stats"
+    sender: str
+    name: str
+    pid: int
+    host: str
+    counters: dict[str, Any] = field(default_factory=dict)
+
+
+MESSAGES: dict[str, type] = {m.KIND: m for m in (Tick, State, Obstacles, Command, Report, Event, Stats)}
+
+_SCALARS: dict[str, tuple[type, ...]] = {
+    "str": (str,),
+    "int": (int,),
+    "float": (float, int),
+    "bool": (bool,),
+}
+
+
+def _kind_of(annotation: str) -> str:
+    if annotation.startswith("np.ndarray"):
+        return "array"
+    if annotation.startswith("tuple[str"):
+        return "strs"
+    if annotation.startswith("dict"):
+        return "dict"
+    return annotation
+
+
+def _pack_value(kind: str, value: Any) -> Any:
+    if kind == "array":
+        arr = np.ascontiguousarray(value, dtype="<f8")
+        return {"shape": list(arr.shape), "data": arr.tobytes()}
+    if kind == "strs":
+        return list(value)
+    if kind == "float":
+        return float(value)
+    return value
+
+
+def _unpack_value(kind: str, name: str, value: Any) -> Any:
+    if kind == "array":
+        if not isinstance(value, dict) or not isinstance(value.get("data"), bytes):
+            raise Rejected(f"{name}: expected an array")
+        shape = value.get("shape")
+        if not isinstance(shape, list) or not all(isinstance(s, int) and s >= 0 for s in shape):
+            raise Rejected(f"{name}: expected an array shape")
+        count = int(np.prod(shape)) if shape else 1
+        if len(value["data"]) != 8 * count:
+            raise Rejected(f"{name}: array data does not match its shape")
+        return np.frombuffer(value["data"], dtype="<f8").reshape(shape).astype(float)
+    if kind == "strs":
+        if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
+            raise Rejected(f"{name}: expected a list of strings")
+        return tuple(value)
+    if kind == "dict":
+        if not isinstance(value, dict) or not all(isinstance(s, str) for s in value):
+            raise Rejected(f"{name}: expected a map")
+        return value
+    allowed = _SCALARS[kind]
+    if isinstance(value, bool) and kind != "bool":
+        raise Rejected(f"{name}: expected {kind}, got bool")
+    if not isinstance(value, allowed):
+        raise Rejected(f"{name}: expected {kind}")
+    if kind == "float":
+        value = float(value)
+        if not np.isfinite(value):
+            raise Rejected(f"{name}: expected a finite number")
+    return value
+
+
+_LAYOUT = {kind: [(f.name, _kind_of(str(f.type)), f) for f in fields(cls)] for kind, cls in MESSAGES.items()}
+
+
+def encode(msg: Any) -> bytes:
+    """A message as msgpack bytes."""
+    body: dict[str, Any] = {"v": SCHEMA, "kind": msg.KIND}
+    for name, kind, _ in _LAYOUT[msg.KIND]:
+        body["from" if name == "sender" else name] = _pack_value(kind, getattr(msg, name))
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def decode(payload: bytes, expect: type | None = None, sender: str | None = None) -> Any:
+    """A message from msgpack bytes; `Rejected` for anything malformed or unexpected.
+
+    expect: the message class the key carries; sender: the sender the key names.
+    """
+    try:
+        body = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as exc:  # msgpack raises many kinds on garbage
+        raise Rejected(f"not msgpack: {type(exc).__name__}") from None
+    if not isinstance(body, dict):
+        raise Rejected("not a map")
+    if body.get("v") != SCHEMA:
+        raise Rejected(f"schema version {body.get('v')!r}, expected {SCHEMA}")
+    kind = body.get("kind")
+    if not isinstance(kind, str) or kind not in MESSAGES:
+        raise Rejected(f"unknown kind {kind!r}")
+    cls = MESSAGES[kind]
+    if expect is not None and cls is not expect:
+        raise Rejected(f"kind {kind!r} on a key for {expect.KIND!r}")
+    values: dict[str, Any] = {}
+    for name, ftype, f in _LAYOUT[kind]:
+        wire = "from" if name == "sender" else name
+        if wire not in body:
+            if f.default is MISSING and f.default_factory is MISSING:
+                raise Rejected(f"missing field {wire!r}")
+            continue
+        values[name] = _unpack_value(ftype, wire, body[wire])
+    extra = set(body) - {"v", "kind"} - {("from" if n == "sender" else n) for n, _, _ in _LAYOUT[kind]}
+    if extra:
+        raise Rejected(f"unknown fields {sorted(extra)}")
+    if sender is not None and values.get("sender") != sender:
+        raise Rejected(f"claims sender {values.get('sender')!r} on a key of {sender!r}")
+    return cls(**values)
+
+
+def equal(a: Any, b: Any) -> bool:
+    """Messages equal field by field, arrays compared by value."""
+    if type(a) is not type(b):
+        return False
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not np.array_equal(np.asarray(x), np.asarray(y)):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class Keys:
+    """Key expressions of one run, all under ``fleet/<run>/`` (ARCHITECTURE.md, "Keys")."""
+
+    run: str
+
+    @property
+    def root(self) -> str:
+        return f"fleet/{self.run}"
+
+    @property
+    def clock(self) -> str:
+        return f"{self.root}/clock"
+
+    def state(self, vessel: str) -> str:
+        return f"{self.root}/vessel/{vessel}/state"
+
+    def command(self, vessel: str) -> str:
+        return f"{self.root}/vessel/{vessel}/command"
+
+    def report(self, vessel: str) -> str:
+        return f"{self.root}/vessel/{vessel}/report"
+
+    @property
+    def obstacles(self) -> str:
+        return f"{self.root}/obstacles"
+
+    @property
+    def events(self) -> str:
+        return f"{self.root}/events"
+
+    @property
+    def stats(self) -> str:
+        return f"{self.root}/stats"
+
+    @property
+    def scenario(self) -> str:
+        return f"{self.root}/scenario"
+
+    def alive(self, role: str, name: str) -> str:
+        return f"{self.root}/alive/{role}/{name}"
+
+    @property
+    def alive_all(self) -> str:
+        return f"{self.root}/alive/**"
+
+    @staticmethod
+    def vessel_of(key: str) -> str | None:
+        """The vessel id a vessel key names (``.../vessel/<id>/...``)."""
+        parts = key.split("/")
+        if "vessel" in parts[:-1]:
+            at = parts.index("vessel")
+            if at + 1 < len(parts):
+                return parts[at + 1]
+        return None

@@ -1,0 +1,85 @@
+"""The paper's evaluation indices and the run's outcome, from the recorded series.
+
+Input rows follow `world_sim.world.COLUMNS`; nothing here reads files or clocks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fleet.params import Scenario
+
+COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
+OPEN_WATER_QUIET = 30.0  # s with no obstacle within d_r of any vessel (SPEC.md, E_open)
+OPEN_WATER_GOAL_GAP = 150.0  # m the leader must still be from its goal
+
+
+def spread(values: np.ndarray, digits: int = 4) -> dict[str, float] | None:
+    """max / min / mean of the finite values, or None when there are none."""
+    finite = values[np.isfinite(values)]
+    if len(finite) == 0:
+        return None
+    return {"max": round(float(finite.max()), digits), "min": round(float(finite.min()), digits), "mean": round(float(finite.mean()), digits)}
+
+
+def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, leader_gap: np.ndarray) -> np.ndarray:
+    """Which ticks are open water (SPEC.md): quiet for 30 s, no formation change, leader far
+    from its goal. times: (T,); d_by_tick: (T,) the least D over vessels; leader_gap: (T,) m."""
+    d_r = scenario.controller.safety_range
+    busy = d_by_tick < d_r - 1e-9
+    last_busy = -math.inf
+    quiet = np.zeros(len(times), dtype=bool)
+    for n, t in enumerate(times):
+        if busy[n]:
+            last_busy = t
+        quiet[n] = t - last_busy >= OPEN_WATER_QUIET and t >= OPEN_WATER_QUIET
+    changing = np.zeros(len(times), dtype=bool)
+    for task in scenario.tasks:
+        changing |= (times >= task.at) & (times <= task.at + task.duration)
+    return quiet & ~changing & (leader_gap > OPEN_WATER_GOAL_GAP)
+
+
+def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[float, str, float]], truth: dict) -> dict[str, dict]:
+    """Per-vessel indices: Table 2's max/min/mean of V, n, delta, T, D, plus E and E_open."""
+    cols = {name: i for i, name in enumerate(COLUMNS)}
+    ids = [v.id for v in scenario.vessels]
+    times = np.array(sorted({r[0] for r in rows}))
+    by_vessel = {vid: np.array([[r[cols[c]] for c in ("t", "x", "y", "V", "n_rpm", "delta_deg", "D", "E")] for r in rows if r[1] == vid], dtype=float) for vid in ids}
+    lead = scenario.leader
+    lead_series = by_vessel[lead.id]
+    d_min = np.full(len(times), np.inf)
+    for series in by_vessel.values():
+        idx = np.searchsorted(times, series[:, 0])
+        np.minimum.at(d_min, idx, series[:, 6])
+    gap = np.hypot(lead_series[:, 1] - lead.goal[0], lead_series[:, 2] - lead.goal[1]) if lead.goal else np.full(len(times), np.inf)
+    open_mask = open_water(scenario, times, d_min, gap)
+    out: dict[str, dict] = {}
+    for v in scenario.vessels:
+        s = by_vessel[v.id]
+        tr = truth[v.id]
+        t_vals = np.array([x[2] for x in timing if x[1] == v.id], dtype=float)
+        t_stats = spread(t_vals, 6)
+        if t_stats is not None:
+            t_stats["p99"] = round(float(np.percentile(t_vals, 99)), 6)
+        e = s[:, 7] if v.role == "follower" else np.array([])
+        e_open = e[open_mask[np.searchsorted(times, s[:, 0])]] if len(e) else np.array([])
+        e_open_stats = spread(e_open)
+        if e_open_stats is not None:
+            e_open_stats["ticks"] = int(np.isfinite(e_open).sum())
+        out[v.id] = {
+            "role": v.role,
+            "reached_goal": tr.reached_at is not None,
+            "time_to_goal": tr.reached_at,
+            "path_length": round(tr.path_length, 3),
+            "min_clearance": round(tr.min_clearance, 4) if math.isfinite(tr.min_clearance) else None,
+            "V": spread(s[:, 3]),
+            "n_rpm": spread(s[:, 4], 1),
+            "delta_deg": spread(s[:, 5], 3),
+            "T": t_stats,
+            "D": spread(s[:, 6]),
+            "E": spread(e) if len(e) else None,
+            "E_open": e_open_stats,
+        }
+    return out

@@ -1,0 +1,215 @@
+"""Frozen parameter sets built once from a scenario; nothing writes to them.
+
+Units are SI inside the program: angles in radians, thruster speeds in r/min (the paper's
+tables use r/min, and the thrust law is written for r/s internally in `model.py`). The
+scenario file spells degrees as ``*_deg``; `fleet.scenario` converts them on loading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class VesselModel:
+    """Hull, propulsion and actuator parameters of one vessel (eq. 1-3, NOTES.md)."""
+
+    length: float = 7.02
+    m11: float = 2530.0
+    m22: float = 2990.0
+    m33: float = 10626.0
+    d11: float = 598.4
+    d22: float = 8000.0
+    d33: float = 40000.0
+    rho: float = 1025.0
+    propeller_diameter: float = 0.30
+    k_t: float = 0.20
+    thrust_deduction: float = 0.10
+    steering_zeta: float = 0.8
+    steering_omega: float = 2.0
+    steering_gain: float = 1.0
+    max_delta: float = 0.5235987755982988  # rad (30 deg)
+    max_rpm: float = 4000.0
+    rpm_rate: float = 400.0  # r/min per s
+    delta_rate: float = 0.08726646259971647  # rad/s (5 deg/s)
+    yaw_sign: float = 1.0  # +1: the paper's tau_r = +T sin(d_r) L/2 (a bow pod); -1 a stern pod
+
+
+@dataclass(frozen=True)
+class PD:
+    """Sub-target PD regulator (eq. 14); off when the hazard B is below `hazard_gate`."""
+
+    kp: float = 1.0
+    kd: float = 0.3
+    max_correction: float = 60.0
+    hazard_gate: float = 0.9
+
+
+@dataclass(frozen=True)
+class Controller:
+    """FCS-MPC and formation settings shared by every vessel (Table 1)."""
+
+    horizon: float = 15.0
+    prediction_step: float = 0.5
+    detection_range: float = 500.0
+    safety_range: float = 200.0
+    delta_step: float = 0.017453292519943295  # rad (1 deg)
+    rpm_step: float = 100.0
+    weights: tuple[float, float, float, float] = (1.0, 2.0, 0.3, 2.0)
+    rpm_margin: float = 500.0
+    pd: PD = field(default_factory=PD)
+    goal_radius: float = 30.0
+    deform_spacing: float = 20.0  # d_i of eq. 18, m
+    peer_margin: float = 10.0  # extra radius around a peer's hull in the safety term, m
+    peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)
+    report_timeout: float = 5.0  # s: a peer report older than this is stale
+    command_timeout: float = 3.0  # s: the plant winds the thruster down after this
+
+
+@dataclass(frozen=True)
+class Slot:
+    """A follower's place in the formation: distance d, angle beta, priority k (eq. 12, 17)."""
+
+    distance: float
+    angle: float  # rad
+    priority: int
+
+
+@dataclass(frozen=True)
+class Vessel:
+    """One vessel of the fleet with its own model (scenario defaults plus overrides)."""
+
+    id: str
+    role: str  # "leader" | "follower"
+    start: tuple[float, float]
+    heading: float  # rad
+    model: VesselModel
+    goal: tuple[float, float] | None = None
+    max_rpm: float | None = None  # the leader's own limit n_Lm
+    slot: Slot | None = None
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A fixed circular obstacle."""
+
+    center: tuple[float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Mover:
+    """A dynamic obstacle moving on a straight line at constant speed."""
+
+    id: str
+    start: tuple[float, float]
+    heading: float  # rad
+    speed: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class RandomField:
+    """Seeded random circles (Test one)."""
+
+    count: int
+    radius: tuple[float, float]
+    x: tuple[float, float]
+    y: tuple[float, float]
+    clearance: float = 60.0
+
+
+@dataclass(frozen=True)
+class Task:
+    """A formation transformation (eq. 21) from `at` over `duration` to new slots."""
+
+    at: float
+    duration: float
+    slots: dict[str, Slot]
+
+
+@dataclass(frozen=True)
+class Burst:
+    """Gilbert-Elliott burst loss: P(good->bad), P(bad->good), loss while bad."""
+
+    enter: float = 0.0
+    leave: float = 1.0
+    loss_in_burst: float = 1.0
+
+
+@dataclass(frozen=True)
+class Link:
+    """A per-link override of the comms defaults (None keeps the default)."""
+
+    src: str
+    dst: str
+    loss: float | None = None
+    latency: float | None = None
+    jitter: float | None = None
+
+
+@dataclass(frozen=True)
+class Partition:
+    """Vessels that hear nothing and are heard by no one in [start, end)."""
+
+    vessels: tuple[str, ...]
+    start: float
+    end: float
+
+
+@dataclass(frozen=True)
+class Comms:
+    """Fault injection on vessel-to-vessel reports, in simulation time."""
+
+    latency: float = 0.0
+    jitter: float = 0.0
+    loss: float = 0.0
+    burst: Burst | None = None
+    links: tuple[Link, ...] = ()
+    partitions: tuple[Partition, ...] = ()
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A process fault: kill, pause or restart one vessel's agent."""
+
+    vessel: str
+    kind: str
+    at: float
+    duration: float = 0.0
+
+
+@dataclass(frozen=True)
+class Run:
+    name: str = "scenario"
+    duration: float = 400.0
+    seed: int = 7
+    control_interval: float = 1.0
+    physics_step: float = 0.05
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole validated scenario."""
+
+    run: Run
+    area: tuple[tuple[float, float], tuple[float, float]]
+    vessel_model: VesselModel
+    controller: Controller
+    vessels: tuple[Vessel, ...]
+    random_field: RandomField | None = None
+    static: tuple[Circle, ...] = ()
+    dynamic: tuple[Mover, ...] = ()
+    map_circles: tuple[Circle, ...] = ()  # loaded from [map] and scaled
+    tasks: tuple[Task, ...] = ()
+    comms: Comms = field(default_factory=Comms)
+    faults: tuple[Fault, ...] = ()
+    source: str = ""  # the file it came from
+    text: str = ""  # the TOML as run, overrides applied
+
+    @property
+    def leader(self) -> Vessel:
+        return next(v for v in self.vessels if v.role == "leader")
+
+    def vessel(self, vessel_id: str) -> Vessel:
+        return next(v for v in self.vessels if v.id == vessel_id)

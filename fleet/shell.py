@@ -1,0 +1,83 @@
+"""What every process shell shares: endpoint options, signals, fetching the scenario.
+
+A node started by hand on another machine needs only the run name and an endpoint: it
+fetches the scenario from the simulator's queryable (`fleet/<run>/scenario`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from types import FrameType
+
+from fleet import scenario as scenario_io
+from fleet.bus import Bus
+from fleet.messages import Keys
+from fleet.params import Scenario
+
+log = logging.getLogger(__name__)
+
+ENDPOINT_HELP = """
+Endpoints are Zenoh locators such as tcp/192.168.1.10:7447. Multicast scouting is off:
+name at least one endpoint to connect to (a `fleet router`, or the simulator's --listen).
+"""
+
+
+class Stop(Exception):
+    """SIGTERM or SIGINT: leave the node's loop and close the session cleanly."""
+
+
+def _raise_stop(signum: int, frame: FrameType | None) -> None:
+    raise Stop(signal.Signals(signum).name)
+
+
+def install_signals() -> None:
+    """Turn SIGTERM and SIGINT into `Stop`, so that `finally` closes the Zenoh session."""
+    signal.signal(signal.SIGTERM, _raise_stop)
+    signal.signal(signal.SIGINT, _raise_stop)
+
+
+def add_bus_options(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--run", help="run name: every key lives under fleet/<run>/ (default: the scenario's name)")
+    ap.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="Zenoh endpoint to connect to (repeatable)")
+    ap.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
+    ap.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (default peer)")
+    ap.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file; the options above override it")
+    ap.add_argument("--log-level", default="WARNING")
+
+
+def open_bus(name: str, args: argparse.Namespace) -> Bus:
+    """A Zenoh bus from the shared options (imported here: only shells open sessions)."""
+    from fleet import zenoh_bus
+
+    conf = zenoh_bus.config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
+    return zenoh_bus.ZenohBus(name, conf)
+
+
+def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:
+    """The scenario the simulator of `run` serves; waits for it up to `timeout`."""
+    deadline = time.monotonic() + timeout
+    key = Keys(run).scenario
+    while time.monotonic() < deadline:
+        payload = bus.query(key, timeout=1.0)
+        if payload:
+            return scenario_io.loads(payload.decode(), source=f"zenoh:{key}")
+        time.sleep(0.2)
+    raise SystemExit(f"no scenario served on {key} within {timeout:.0f} s: is the simulator of run {run!r} reachable?")
+
+
+def main_guard(body: callable, argv: Sequence[str] | None = None) -> int:  # type: ignore[valid-type]
+    """Run a shell's body: exit 0 on Stop, 2 on a bad scenario, never a traceback for either."""
+    install_signals()
+    try:
+        body()
+    except Stop:
+        return 0
+    except scenario_io.ScenarioError as exc:
+        print(f"{exc}", file=sys.stderr)
+        return 2
+    return 0

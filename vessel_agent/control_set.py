@@ -1,0 +1,32 @@
+"""The finite control set: candidate (delta, n) pairs reachable in one interval (eq. 5-7)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleet.params import Controller, VesselModel
+
+
+def axis(centre: float, rate: float, interval: float, step: float, low: float, high: float) -> np.ndarray:
+    """Values centre + j*step for |j*step| <= rate*interval, clipped to [low, high] (eq. 5-6)."""
+    reach = int(np.floor(rate * interval / step + 1e-9))
+    values = centre + step * np.arange(-reach, reach + 1)
+    return np.unique(np.clip(values, low, high))
+
+
+def candidates(
+    delta: float, n: float, p: VesselModel, c: Controller, interval: float, n_max: float | None = None
+) -> np.ndarray:
+    """Every (delta rad, n r/min) candidate around the last command: (K, 2) (eq. 5-7).
+
+    Eq. 7 counts c = (2 delta_rate dt / delta_d) x (2 n_rate dt / n_d) intervals; the grid
+    includes both ends, so away from the actuator limits K = (2*5/1 + 1) x (2*400/100 + 1) = 99
+    for Table 1. `n_max` lowers the thruster limit (the leader's eq. 20).
+    """
+    top = p.max_rpm if n_max is None else min(p.max_rpm, n_max)
+    deltas = axis(delta, p.delta_rate, interval, c.delta_step, -p.max_delta, p.max_delta)
+    speeds = axis(min(n, top), p.rpm_rate, interval, c.rpm_step, 0.0, top)
+    grid = np.empty((len(deltas), len(speeds), 2))
+    grid[:, :, 0] = deltas[:, None]
+    grid[:, :, 1] = speeds[None, :]
+    return grid.reshape(-1, 2)

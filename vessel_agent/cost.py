@@ -1,0 +1,105 @@
+"""The four cost terms, pruning, normalisation and the choice (eq. 8-11).
+
+Every term scores the same batch of K candidate rollouts; all four are "greater is better".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fleet import kernels
+from fleet.model import PSI, U, V, X, Y, stop_distance
+from fleet.params import VesselModel
+
+
+def attainability(traj: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """f1 = pi - theta at the end of each rollout (eq. 8): (K, S+1, 9), (2,) -> (K,).
+
+    theta is the angle between the predicted course over ground and the bearing from the
+    predicted position to the target, wrapped to [0, pi].
+    """
+    end = traj[:, -1]
+    course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    bearing = np.arctan2(target[1] - end[:, Y], target[0] - end[:, X])
+    theta = np.abs(np.angle(np.exp(1j * (bearing - course))))
+    return np.pi - theta
+
+
+def safety(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray, d_r: float, own_radius: float) -> np.ndarray:
+    """f2 = do, the least distance to any obstacle's edge along each rollout, capped at d_r.
+
+    traj: (K, S+1, 9); tracks: (S+1, M, 2) obstacle centres at the rollout's times (moving
+    obstacles and peers at their predicted positions); radii: (M,) m -> (K,) m (eq. 8).
+    """
+    if tracks.shape[1] == 0:
+        return np.full(traj.shape[0], d_r)
+    if kernels.AVAILABLE:
+        edge_min = kernels.min_edge(
+            np.ascontiguousarray(traj, dtype=float),
+            np.ascontiguousarray(tracks, dtype=float),
+            np.ascontiguousarray(radii, dtype=float),
+        )
+    else:
+        edge_min = _min_edge_numpy(traj, tracks, radii)
+    return np.minimum(edge_min - own_radius, d_r)
+
+
+def _min_edge_numpy(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """Least centre distance minus radius along each rollout: the reference for
+    `fleet.kernels.min_edge`. (K, S+1, 9), (S+1, M, 2), (M,) -> (K,) m."""
+    dx = traj[:, :, None, X] - tracks[None, :, :, 0]
+    dy = traj[:, :, None, Y] - tracks[None, :, :, 1]
+    edge = np.sqrt(dx * dx + dy * dy) - radii[None, None, :]
+    return edge.min(axis=(1, 2))
+
+
+def stability(cmds: np.ndarray, max_delta: float) -> np.ndarray:
+    """f3 = delta_m - |delta| (eq. 8): (K, 2) -> (K,) rad."""
+    return max_delta - np.abs(cmds[:, 0])
+
+
+def rapidity(traj: np.ndarray) -> np.ndarray:
+    """f4 = V at the end of each rollout (eq. 8): (K, S+1, 9) -> (K,) m/s."""
+    return np.hypot(traj[:, -1, U], traj[:, -1, V])
+
+
+def admissible(traj: np.ndarray, do: np.ndarray, p: VesselModel) -> np.ndarray:
+    """Candidates whose stop distance from the predicted speed fits in do (eq. 9): (K,) bool."""
+    return stop_distance(rapidity(traj), p) <= do
+
+
+def normalise(term: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """A term divided by its sum over the kept candidates (eq. 10); zero where the sum is zero.
+
+    Negative values (do inside an obstacle) are shifted to start at zero first, so that the
+    sum stays a positive scale and the ordering is kept.
+    """
+    shifted = term - min(0.0, float(term[keep].min())) if keep.any() else term
+    total = float(shifted[keep].sum()) if keep.any() else 0.0
+    if total <= 0.0:
+        return np.zeros_like(term)
+    return shifted / total
+
+
+def score(terms: np.ndarray, weights: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """J = sum_i w_i f_i / sum f_i over the kept candidates (eq. 10-11): (4, K) -> (K,).
+
+    Pruned candidates score -inf.
+    """
+    j = np.zeros(terms.shape[1])
+    for w, term in zip(weights, terms):
+        j += w * normalise(term, keep)
+    return np.where(keep, j, -np.inf)
+
+
+def choose(terms: np.ndarray, weights: np.ndarray, keep: np.ndarray, speed: np.ndarray) -> tuple[int, bool]:
+    """Index of the best candidate and whether the fallback chose it.
+
+    When eq. 9 prunes every candidate the CAS still acts: the safest candidate (largest do,
+    then lowest predicted speed) wins.
+    """
+    if keep.any():
+        return int(np.argmax(score(terms, weights, keep))), False
+    do = terms[1]
+    best = np.flatnonzero(do >= do.max() - 1e-9)
+    return int(best[np.argmin(speed[best])]), True

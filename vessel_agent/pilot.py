@@ -1,0 +1,252 @@
+"""One vessel's decision at one control tick: what it aims for, whom it avoids, the CAS.
+
+This is the whole of an agent's logic as a pure function of a snapshot and a memory value:
+`step(snapshot, memory) -> (Output, memory)`. The process shell (`vessel_agent.node`) only
+gathers the snapshot from the bus and publishes the output.
+
+What a vessel knows of a peer, best first (ARCHITECTURE.md, "What each vessel knows"):
+
+- ``fresh``: a report from the last tick: the peer's predicted track, shifted by its age;
+- ``stale``: an older report, no older than the horizon: the same shifted track, extended
+  at constant velocity past its end;
+- ``contact``: no usable report, but the peer is a radar contact: its true position now,
+  moving at constant velocity;
+- ``none``: neither (out of range and not heard from): not avoided.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fleet import geometry
+from fleet.model import X, Y, rollout
+from fleet.params import Controller, Scenario, Slot, Task, Vessel
+from vessel_agent import formation
+from vessel_agent.cas import Decision, Peer, decide
+
+
+@dataclass(frozen=True)
+class PeerReport:
+    """What a peer last said of itself, as received: sent at `t`.
+
+    plan: (J, 2) predicted positions every `plan_step` s from `t`.
+    """
+
+    id: str
+    t: float
+    role: str
+    x: float
+    y: float
+    course: float
+    speed: float
+    n: float
+    arrived: bool
+    plan: np.ndarray
+    plan_step: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A vessel seen by radar: true position now, course over ground and speed."""
+
+    id: str
+    x: float
+    y: float
+    course: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything one decision may use. obstacles: (M, 5) x, y, radius, vx, vy."""
+
+    t: float
+    state: np.ndarray
+    obstacles: np.ndarray
+    contacts: dict[str, Contact]
+    reports: dict[str, PeerReport]
+    role: str
+    leader_id: str
+
+
+@dataclass(frozen=True)
+class Memory:
+    """The controller's memory between ticks."""
+
+    last_command: tuple[float, float] = (0.0, 0.0)
+    pd: formation.PDState = field(default_factory=formation.PDState)
+    arrived: bool = False
+
+
+@dataclass(frozen=True)
+class Output:
+    """One tick's result: the command, the plan to publish, the target, diagnostics."""
+
+    command: tuple[float, float]
+    plan: np.ndarray
+    plan_step: float
+    target: tuple[float, float]
+    arrived: bool
+    hazard: float
+    fallback: bool
+    peer_modes: dict[str, str]
+    rpm_limit: float
+
+
+@dataclass(frozen=True)
+class Pilot:
+    """Fixed facts one vessel decides with: itself, the controller, the formation tasks."""
+
+    vessel: Vessel
+    controller: Controller
+    interval: float
+    tasks: tuple[Task, ...] = ()
+    base_slot: Slot | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, vessel_id: str) -> Pilot:
+        v = scenario.vessel(vessel_id)
+        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot)
+
+
+def peer_view(report: PeerReport | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+    """How a peer is known, with its predicted track relative to now: mode, times (J,), track (J, 2)."""
+    if report is not None:
+        age = now - report.t
+        if age <= c.horizon:
+            times = np.arange(len(report.plan)) * report.plan_step - age
+            mode = "fresh" if age <= 1.5 * interval else "stale"
+            return mode, times, report.plan
+    if contact is not None:
+        times = np.array([0.0, c.horizon])
+        vel = contact.speed * np.array([np.cos(contact.course), np.sin(contact.course)])
+        start = np.array([contact.x, contact.y])
+        return "contact", times, np.stack([start, start + vel * c.horizon])
+    return "none", None, None
+
+
+@dataclass(frozen=True)
+class LeaderView:
+    """The leader as a follower knows it: now, and where it will be one horizon ahead."""
+
+    position: np.ndarray
+    course: float
+    ahead: np.ndarray
+    ahead_course: float
+    arrived: bool
+
+
+def leader_estimate(snap: Snapshot, c: Controller, interval: float) -> LeaderView | None:
+    """The leader's pose now and one horizon ahead, from its report or else its contact.
+
+    The paper keeps the sub-target d_track = V_L t_p ahead of the slot along the leader's
+    present course: that is where the leader will be after t_p at constant velocity. With a
+    report, the leader's own predicted track says where it will be, turns and speed
+    changes included, so the sub-target is placed around that predicted pose instead
+    (at constant velocity the two agree). With only a contact, the paper's form.
+    """
+    report = snap.reports.get(snap.leader_id)
+    contact = snap.contacts.get(snap.leader_id)
+    mode, times, track = peer_view(report, contact, snap.t, c, interval)
+    if mode in ("fresh", "stale") and report is not None and times is not None and track is not None:
+        at = geometry.resample_track(times, track, np.array([0.0, c.horizon - interval, c.horizon]))
+        step = at[2] - at[1]
+        ahead_course = float(np.arctan2(step[1], step[0])) if np.hypot(*step) > 0.05 else report.course
+        return LeaderView(at[0], report.course, at[2], ahead_course, report.arrived)
+    if contact is not None:
+        here = np.array([contact.x, contact.y])
+        ahead = here + contact.speed * c.horizon * np.array([np.cos(contact.course), np.sin(contact.course)])
+        return LeaderView(here, contact.course, ahead, contact.course, False)
+    return None
+
+
+def detected(obstacles: np.ndarray, position: np.ndarray, c: Controller) -> np.ndarray:
+    """The obstacles within the detection range d_a (edge distance): (M, 5) -> (M', 5)."""
+    if len(obstacles) == 0:
+        return obstacles
+    gap = np.hypot(obstacles[:, 0] - position[0], obstacles[:, 1] - position[1]) - obstacles[:, 2]
+    return obstacles[gap <= c.detection_range]
+
+
+def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory) -> tuple[np.ndarray, float, formation.PDState, bool]:
+    """A follower's sub-target (eq. 12-18, 21), its hazard B, PD memory, and whether it is at
+    its final slot (the leader has arrived and the slot around it is the end area)."""
+    c = pilot.controller
+    own = snap.state[:2]
+    est = leader_estimate(snap, c, pilot.interval)
+    if est is None or pilot.base_slot is None:
+        return own.copy(), 1.0, memory.pd, False
+    before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t)
+
+    def place(slot: Slot, b: float, corr: np.ndarray) -> np.ndarray:
+        return formation.sub_target(est.ahead, est.ahead_course, 0.0, slot, c.horizon, b, corr, c.deform_spacing)
+
+    desired = formation.transition(
+        formation.slot_position(est.position, est.course, before),
+        formation.slot_position(est.position, est.course, after),
+        snap.t,
+        t1,
+        t2,
+    )
+    circles = geometry.move(obstacles, 0.0)
+    here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
+    if est.arrived:
+        return desired, here, memory.pd, True
+    nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2)
+    b = min(here, formation.hazard(float(geometry.clearance(nominal, circles)[0]), c.safety_range))
+    error = formation.slot_error(own, desired, est.course)
+    corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
+    target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2)
+    return target, b, pd_memory, False
+
+
+def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
+    """Decide one control tick: target, internal obstacles, thrust limit, CAS (sec. III-IV)."""
+    c, v = pilot.controller, pilot.vessel
+    p = v.model
+    obstacles = detected(snap.obstacles, snap.state[:2], c)
+    peers: list[Peer] = []
+    modes: dict[str, str] = {}
+    rpm_limit = p.max_rpm
+    pd_memory = memory.pd
+    if snap.role == "leader":
+        target = np.asarray(v.goal if v.goal is not None else snap.state[:2], dtype=float)
+        b = 1.0
+        at_end = True
+        followers = []
+        for report in snap.reports.values():
+            if report.role == "follower" and not report.arrived and snap.t - report.t <= c.report_timeout:
+                followers.append(report.n)
+        own_limit = v.max_rpm if v.max_rpm is not None else p.max_rpm
+        rpm_limit = formation.leader_rpm_limit(followers, own_limit, c.rpm_margin)
+        for pid in set(snap.reports) | set(snap.contacts):
+            modes[pid] = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)[0]
+    else:
+        target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
+        for pid in sorted(set(snap.reports) | set(snap.contacts)):
+            mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
+            modes[pid] = mode
+            if times is not None and track is not None:
+                peers.append(Peer(pid, times, track, p.length / 2.0 + c.peer_margin))
+
+    arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
+    if arrived:
+        # Inside the end area: thruster to zero, rudder amidships (NOTES.md); the plan shows the drift.
+        plan = rollout(snap.state, np.array([[0.0, 0.0]]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
+        decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), (0.0, 0.0, 0.0, 0.0), c.safety_range, 1, 0, False)
+    else:
+        decision = decide(snap.state, memory.last_command, target, obstacles, peers, p, c, pilot.interval, rpm_limit)
+    out = Output(
+        command=decision.command,
+        plan=decision.plan,
+        plan_step=decision.plan_step,
+        target=(float(target[0]), float(target[1])),
+        arrived=arrived,
+        hazard=b,
+        fallback=decision.fallback,
+        peer_modes=modes,
+        rpm_limit=rpm_limit,
+    )
+    return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)

@@ -1,0 +1,1 @@
+"""The world the vessels live in: the plant, the obstacles and the clock."""

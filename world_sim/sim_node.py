@@ -1,0 +1,192 @@
+"""The world simulator's shell: the clock, the lockstep barrier, truth records, the run directory.
+
+Per control tick k: publish the tick (with the agents it waits for) and every vessel's
+state; wait for the obstacle report of tick k and the command of every live agent (an
+agent whose liveliness token drops is not waited for again; one that stays silent past
+`step_timeout` is dropped from the barrier); record; integrate to tick k+1.
+With `realtime`, the tick's deadline is the wall clock instead of the barrier.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from fleet import messages, rundir
+from fleet.bus import Bus, Inbox
+from fleet.params import Scenario
+from world_sim.world import World
+
+log = logging.getLogger(__name__)
+NAME = "world-sim"
+
+
+class StartupError(RuntimeError):
+    """The nodes of a run did not all come up."""
+
+
+class Simulator:
+    """The world simulator node."""
+
+    def __init__(
+        self,
+        bus: Bus,
+        scenario: Scenario,
+        run_name: str,
+        out_dir: Path | None,
+        realtime: float | None = None,
+        startup_timeout: float = 60.0,
+        step_timeout: float = 30.0,
+        meta: dict | None = None,
+    ) -> None:
+        self.bus, self.scenario, self.out_dir, self.realtime = bus, scenario, out_dir, realtime
+        self.startup_timeout, self.step_timeout = startup_timeout, step_timeout
+        self.keys = messages.Keys(run_name)
+        self.world = World(scenario)
+        self.inbox = Inbox()
+        self.alive: set[str] = set()  # agent ids with a live token
+        self.obstacle_gen_alive = False
+        self.stats: dict[str, messages.Stats] = {}
+        self.timing: list[tuple[float, str, float]] = []
+        self.meta = meta or {}
+        self.agent_ids = [v.id for v in scenario.vessels]
+
+    def start(self) -> None:
+        k = self.keys
+        self.bus.subscribe(f"{k.root}/vessel/*/command", messages.Command, self.inbox.handler("command"))
+        self.bus.subscribe(k.obstacles, messages.Obstacles, self.inbox.handler("obstacles"))
+        self.bus.subscribe(k.stats, messages.Stats, self.inbox.handler("stats"))
+        self.bus.subscribe(k.events, messages.Event, self.inbox.handler("event"))
+        self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("agent", (key.rsplit("/", 1)[-1], alive)))
+        self.bus.watch(k.alive("obstacle-gen", "*"), lambda key, alive: self.inbox.put("obstacle-gen", alive))
+        self.bus.serve(k.scenario, self.scenario.text.encode())
+        self.bus.token(k.alive("world-sim", NAME))
+
+    def _take(self, item: tuple[str, object] | None, commands: dict[str, messages.Command], obstacles: dict[int, messages.Obstacles]) -> None:
+        if item is None:
+            return
+        tag, msg = item
+        if tag == "command":
+            commands[msg.sender] = msg  # type: ignore[attr-defined]
+        elif tag == "obstacles":
+            obstacles[msg.k] = msg  # type: ignore[attr-defined]
+        elif tag == "agent":
+            vessel, alive = msg  # type: ignore[misc]
+            if vessel in self.agent_ids:
+                if alive:
+                    self.alive.add(vessel)
+                elif vessel in self.alive:
+                    self.alive.discard(vessel)
+                    self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
+                    log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
+        elif tag == "obstacle-gen":
+            self.obstacle_gen_alive = bool(msg)
+        elif tag == "stats":
+            self.stats[msg.name] = msg  # type: ignore[attr-defined]
+        elif tag == "event":
+            self.world.events.append({"t": msg.t, "kind": msg.kind, **msg.data})  # type: ignore[attr-defined]
+
+    def wait_for_nodes(self, commands: dict, obstacles: dict) -> None:
+        """Block until every agent and the obstacle generator hold a liveliness token."""
+        deadline = time.monotonic() + self.startup_timeout
+        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids)):
+            if time.monotonic() > deadline:
+                missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
+                raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
+            self._take(self.inbox.get(0.1), commands, obstacles)
+
+    def run(self, progress: Callable[[float, float], None] | None = None) -> dict:
+        """Run the scenario to its end; write the run directory; return metrics."""
+        self.start()
+        commands: dict[str, messages.Command] = {}
+        obstacles: dict[int, messages.Obstacles] = {}
+        self.wait_for_nodes(commands, obstacles)
+        started = time.monotonic()
+        world, run = self.world, self.scenario.run
+        while True:
+            k, t = world.k, world.t
+            waiting = tuple(sorted(self.alive))
+            if self.realtime:
+                while time.monotonic() < started + t / self.realtime:
+                    self._take(self.inbox.get(max(0.0, started + t / self.realtime - time.monotonic())), commands, obstacles)
+            self.bus.publish(self.keys.clock, messages.Tick(NAME, k, t, waiting))
+            for vessel in self.agent_ids:
+                ids, rows = world.contacts(vessel)
+                self.bus.publish(self.keys.state(vessel), messages.State(NAME, k, t, vessel, world.states[world.index(vessel)], tuple(ids), rows))
+            tick_cmds = self.collect(k, t, commands, obstacles, started)
+            obs = obstacles.pop(k)
+            for old in [j for j in obstacles if j < k]:
+                del obstacles[old]
+            targets = {}
+            for vessel, cmd in tick_cmds.items():
+                world.command(vessel, (cmd.delta, cmd.n))
+                targets[vessel] = (float(cmd.target[0]), float(cmd.target[1]))
+                self.timing.append((t, vessel, cmd.T))
+            world.record(obs.circles, targets)
+            if progress is not None:
+                progress(t, run.duration)
+            if world.done():
+                break
+            world.advance(obs.circles, obs.ids)
+        wall = time.monotonic() - started
+        self.bus.publish(self.keys.clock, messages.Tick(NAME, world.k, world.t, (), done=True))
+        self.collect_stats()
+        return self.finish(wall)
+
+    def collect(self, k: int, t: float, commands: dict, obstacles: dict, started: float) -> dict[str, messages.Command]:
+        """The commands of tick k: every live agent's (lockstep) or what came by the deadline."""
+        if self.realtime:
+            deadline = started + (t + self.scenario.run.control_interval) / self.realtime
+        else:
+            deadline = time.monotonic() + self.step_timeout
+        while True:
+            fresh = {v: c for v, c in commands.items() if c.k == k}
+            if not self.realtime and k in obstacles and all(v in fresh for v in self.alive):
+                return fresh
+            if time.monotonic() >= deadline:
+                late = sorted(v for v in self.alive if v not in fresh)
+                if late and not self.realtime:
+                    log.warning("world-sim: tick %d: no command from %s in %.0f s; not waiting for them again", k, late, self.step_timeout)
+                    self.alive -= set(late)
+                if k in obstacles:
+                    return fresh
+                if not self.obstacle_gen_alive:
+                    raise RuntimeError(f"no obstacle report for tick {k}: the obstacle generator is gone")
+            self._take(self.inbox.get(0.05), commands, obstacles)
+
+    def collect_stats(self, timeout: float = 3.0) -> None:
+        """Wait briefly for the end-of-run counters of every node still alive."""
+        expected = {f"vessel-agent:{v}" for v in self.alive} | ({"obstacle-gen"} if self.obstacle_gen_alive else set())
+        deadline = time.monotonic() + timeout
+        while not expected <= set(self.stats) and time.monotonic() < deadline:
+            self._take(self.inbox.get(0.05), {}, {})
+
+    def finish(self, wall: float) -> dict:
+        stats = [s for s in self.stats.values()]
+        nodes = [{"name": NAME, "pid": os.getpid(), "host": socket.gethostname()}]
+        nodes += [{"name": s.name, "pid": s.pid, "host": s.host} for s in sorted(stats, key=lambda s: s.name)]
+        rejected = sum(self.bus.rejected.values()) + sum(int(s.counters.get("rejected", 0)) for s in stats)
+        per_node = {s.name: s.counters for s in stats}
+        result = rundir.summarise(
+            self.scenario,
+            self.world,
+            self.timing,
+            wall_time=wall,
+            nodes=nodes,
+            comms={"rejected": rejected},
+            node_counters=per_node,
+            meta=self.meta,
+        )
+        if self.out_dir is not None:
+            rundir.write(self.out_dir, self.scenario, self.world, self.timing, result)
+        return result
+
+
+def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: object) -> dict:
+    """Run the simulator node to the end of the scenario."""
+    return Simulator(bus, scenario, run_name, out_dir, **kw).run()  # type: ignore[arg-type]
+
