@@ -20,24 +20,36 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # imported inside the functions, so that the worker can time its imports
+    import numpy as np
+
+    from vessel_agent.cas import Peer
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = (0.5, 0.2)
 PLANT_STEP = 0.05  # the plant's physics step (`Run.physics_step`)
 
 
-def scenario(seed: int = 7):  # noqa: ANN201 - imports are deferred to time them
-    """States, obstacles (M, 5) and peers for the benchmark, seeded."""
+def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
+    """States (9,), obstacles (M, 5) and peers for the benchmark, seeded."""
     import numpy as np
 
     from fleet.model import initial_state
     from vessel_agent.cas import Peer
 
     rng = np.random.default_rng(seed)
+    # Inside d_r + reach of the start, so `cas.relevant` keeps all 30, and clear of the
+    # start by 60 m as Test one's random field is, so that eq. 9 does not prune every
+    # candidate.
     obstacles = np.zeros((30, 5))
-    obstacles[:, 0] = rng.uniform(40.0, 400.0, 30)
-    obstacles[:, 1] = rng.uniform(-200.0, 200.0, 30)
-    obstacles[:, 2] = rng.uniform(5.0, 25.0, 30)
+    count = 0
+    while count < 30:
+        x, y, radius = rng.uniform(40.0, 320.0), rng.uniform(-170.0, 170.0), rng.uniform(5.0, 25.0)
+        if np.hypot(x, y) - radius >= 60.0:
+            obstacles[count, :3] = x, y, radius
+            count += 1
     obstacles[:3, 3:] = rng.uniform(-5.0, 5.0, (3, 2))  # 3 movers
     states = []
     for _ in range(16):
@@ -46,8 +58,8 @@ def scenario(seed: int = 7):  # noqa: ANN201 - imports are deferred to time them
         states.append(x0)
     times = np.arange(31) * 0.5
     peers = [
-        Peer("f1", times, np.c_[-30.0 + 8.0 * times, -30.0 + 0.5 * times], 3.51 + 10.0),
-        Peer("f2", times, np.c_[-30.0 + 8.0 * times, 30.0 - 0.5 * times], 3.51 + 10.0),
+        Peer("f1", times, np.c_[-60.0 + 8.0 * times, -60.0 + 0.5 * times], 3.51 + 10.0),
+        Peer("f2", times, np.c_[-60.0 + 8.0 * times, 60.0 - 0.5 * times], 3.51 + 10.0),
     ]
     return states, obstacles, peers
 
@@ -80,10 +92,13 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
     for i in range(warmup):
         decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
     samples = np.empty(decisions)
+    cpu = np.empty(decisions)  # this thread's CPU time: what the decision costs without preemption
     for i in range(decisions):
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
         samples[i] = time.perf_counter() - t0
+        cpu[i] = time.thread_time() - c0
 
     cmds = control_set.candidates(last[0], last[1], p, c, 1.0)
     error = 0.0
@@ -98,6 +113,8 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
         "median_ms": float(np.median(samples)) * 1e3,
         "p99_ms": float(np.percentile(samples, 99)) * 1e3,
         "max_ms": float(samples.max()) * 1e3,
+        "cpu_median_ms": float(np.median(cpu)) * 1e3,
+        "cpu_p99_ms": float(np.percentile(cpu, 99)) * 1e3,
         "error_m": error,
         "import_s": t_import - t_start,
         "first_s": t_first,
@@ -117,6 +134,7 @@ def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str)
 
 
 def main(decisions: int, warmup: int) -> int:
+    load = os.getloadavg()
     rows = []
     startup = []
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache_dir:
@@ -129,13 +147,21 @@ def main(decisions: int, warmup: int) -> int:
             rows += [warm, plain]
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
-    print(f"{rows[0]['candidates']} candidates, 15 s horizon, 30 obstacles (3 moving), 2 peers; "
-          f"{decisions} decisions after {warmup} warm-up, one process per row, pinned to CPU 0.\n")
-    print("| step (s) | backend | median (ms) | p99 (ms) | max (ms) | rollout error at 15 s (m) |")
-    print("|---:|---|---:|---:|---:|---:|")
+    print(
+        f"{rows[0]['candidates']} candidates, 15 s horizon, 30 obstacles (3 moving), 2 peers; "
+        f"{decisions} decisions after {warmup} warm-up, one process per row, pinned to CPU 0. "
+        f"Load average {load[0]:.2f} before, {os.getloadavg()[0]:.2f} after: wall-clock times "
+        "include preemption by other processes on CPU 0, CPU times do not.\n"
+    )
+    print(
+        "| step (s) | backend | median (ms) | p99 (ms) | max (ms) | CPU median (ms) | CPU p99 (ms) | rollout error at 15 s (m) |"
+    )
+    print("|---:|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['step']} | {r['backend']} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | {r['max_ms']:.2f} | "
-              f"{r['error_m']:.4f} |")
+        print(
+            f"| {r['step']} | {r['backend']} | {r['median_ms']:.3f} | {r['p99_ms']:.3f} | {r['max_ms']:.2f} "
+            f"| {r['cpu_median_ms']:.3f} | {r['cpu_p99_ms']:.3f} | {r['error_m']:.4f} |"
+        )
     print("\nStart-up per process: imports, then the first and second decision.\n")
     print("| step (s) | run | import (s) | first decision (s) | second decision (ms) |")
     print("|---:|---|---:|---:|---:|")

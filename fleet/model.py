@@ -106,7 +106,7 @@ def rollout(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, s
     S = round(duration / step) steps -> (K, S+1, 9), index 0 being x0.
 
     With numba, one compiled call (`fleet.kernels.rollout`) does the same arithmetic as
-    the numpy reference `_rollout_numpy`, about 20 times faster at 99 candidates.
+    the numpy reference `_rollout_numpy`, about 9 times faster at 99 candidates.
     """
     if not kernels.AVAILABLE:
         return _rollout_numpy(x0, cmds, p, duration, step)
@@ -116,21 +116,22 @@ def rollout(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, s
     h = duration / s_count
     half = np.arange(2 * s_count + 1) * (h / 2.0)
     damping = np.array([p.d11 / p.m11, p.d22 / p.m22, p.d33 / p.m33])
+    # float(): an int from a scenario file would make numba compile a second version mid-run.
     return kernels.rollout(
         x0,
         cmds,
         gear_transition(half, p),
-        h,
-        (1.0 - p.thrust_deduction) * p.rho,
-        p.propeller_diameter**4,
-        p.k_t,
-        p.rpm_rate,
-        p.steering_gain,
-        p.max_delta,
-        np.array([p.m11, p.m22, p.m33]),
-        p.yaw_sign,
-        p.length / 2.0,
-        np.array([p.m22 / p.m11, -p.m11 / p.m22, (p.m11 - p.m22) / p.m33]),
+        float(h),
+        float((1.0 - p.thrust_deduction) * p.rho),
+        float(p.propeller_diameter**4),
+        float(p.k_t),
+        float(p.rpm_rate),
+        float(p.steering_gain),
+        float(p.max_delta),
+        np.array([p.m11, p.m22, p.m33], dtype=float),
+        float(p.yaw_sign),
+        float(p.length / 2.0),
+        np.array([p.m22 / p.m11, -p.m11 / p.m22, (p.m11 - p.m22) / p.m33], dtype=float),
         damping,
         np.exp(-damping * h / 2.0),
     )

@@ -61,6 +61,7 @@ class Controller:
     goal_radius: float = 30.0
     deform_spacing: float = 20.0  # d_i of eq. 18, m
     peer_margin: float = 10.0  # extra radius around a peer's hull in the safety term, m
+    lookahead: float = 200.0  # m: cast the end course this far in the safety term; 0 = the paper's f2
     peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)
     report_timeout: float = 5.0  # s: a peer report older than this is stale
     command_timeout: float = 3.0  # s: the plant winds the thruster down after this

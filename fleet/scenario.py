@@ -333,6 +333,8 @@ def _controller(t: _Table | None) -> Controller:
         goal_radius=t.number("goal_radius", d.goal_radius, POSITIVE),
         deform_spacing=t.number("deform_spacing", d.deform_spacing, NON_NEGATIVE),
         peer_margin=t.number("peer_margin", d.peer_margin, NON_NEGATIVE),
+        peer_range=t.number("peer_range", d.peer_range, POSITIVE),
+        lookahead=t.number("lookahead", d.lookahead, NON_NEGATIVE),
         report_timeout=t.number("report_timeout", d.report_timeout, POSITIVE),
         command_timeout=t.number("command_timeout", d.command_timeout, POSITIVE),
     )

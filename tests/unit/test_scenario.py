@@ -248,7 +248,9 @@ def test_a_map_is_read_relative_to_the_file_and_scaled(tmp_path: Path) -> None:
         ((250.0, 250.0), 20.0),
         ((300.0, 350.0), 5.0),
     ]
-    assert str((tmp_path / "maps" / "m.csv").resolve()) in s.text
+    assert "m.csv" not in s.text  # the circles are in the text: it needs no map file
+    assert tomllib.loads(s.text)["map"]["circles"] == [[500.0, 500.0, 40.0], [600.0, 700.0, 10.0]]
+    assert loads(s.text, source=s.source) == s
 
 
 # ---------------------------------------------------------------------------------------
@@ -628,6 +630,9 @@ BAD: list[Case] = [
         "map.circles",
         {"bad.csv": b"\xff\xfe\x00\x01"},
     ),
+    ("inline map circle without radius", BASE + "[map]\ncircles = [[500.0, 500.0, 40.0], [1.0, 2.0]]\n", "map.circles[1]", {}),
+    ("inline map circle of zero radius", BASE + "[map]\ncircles = [[500.0, 500.0, 0]]\n", "map.circles[0]", {}),
+    ("map circles neither file nor list", BASE + "[map]\ncircles = 3\n", "map.circles", {}),
     (
         "zero map scale",
         BASE + '[map]\ncircles = "m.csv"\nscale = 0\n',

@@ -1,0 +1,293 @@
+"""The Zenoh bus: `Bus` over eclipse-zenoh 1.10, its session config, and the router.
+
+This is the only module besides the process shells that imports zenoh. It behaves like
+`fleet.bus.MemoryBus`: the same keys, the same codec, the same `rejected` counter; only
+delivery is asynchronous (on a Zenoh callback thread) and crosses processes.
+
+Topology (loopback, N processes, multicast scouting off). One process listens on a free
+port, ``tcp/127.0.0.1:PORT`` (the simulator, started first, or a `fleet router`); every
+other process is a peer that connects to it with ``--connect tcp/127.0.0.1:PORT``. Gossip
+(on, one hop) tells each peer about the others through that common neighbour, and peers
+then open direct links to each other: peer-to-peer data never goes through the hub once
+the links are up. Zenoh peers do not forward for each other, so a message between two
+peers only flows over their direct link: a node must wait until it sees the other's
+liveliness token (which also arrives over that link) before it counts on delivery. Every
+peer listens too, on a random port, which gossip advertises: ``tcp/127.0.0.1:0`` when all
+its connect endpoints are loopback, else Zenoh's default ``tcp/[::]:0`` (every interface;
+on loopback that made peers link over eth0, hence the narrower default). Across
+hosts or containers the same works with the hub's reachable address; where peers cannot
+reach each other directly, run `fleet router` and start every node with ``--mode client``
+(data then goes through the router, about twice the latency).
+
+QoS: every publisher uses congestion control BLOCK (lockstep must never lose a message);
+the lockstep keys (``.../state``, ``.../command``, ``.../clock``) get priority REAL_TIME
+and ``express`` (sent at once, not held for batching: see ``benchmarks/bus_latency.py``).
+A short lease (1 s by default) makes a frozen or cut-off process's liveliness tokens
+disappear within about a second; a killed one's disappear at once (its socket closes).
+
+Pitfalls this module guards against (docs in ``shared/notes/middleware.md``): a process
+that declared callback subscribers and never closed its session hangs at exit, so always
+`close` (it is idempotent; ``with ZenohBus(...) as bus:`` or ``finally: bus.close()``);
+never fork after `zenoh.open` (start nodes as fresh interpreters).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import socket
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from fleet import messages
+from fleet.bus import Bus, Handler, Watcher
+
+log = logging.getLogger(__name__)
+
+MODES = ("peer", "client", "router")
+_LOCKSTEP_SUFFIXES = ("/state", "/command", "/clock")
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago (the OS picks it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _is_loopback(endpoint: str) -> bool:
+    """Whether a locator such as tcp/127.0.0.1:7447 names this host's loopback."""
+    address = endpoint.split("/", 1)[-1].split("#", 1)[0].split("?", 1)[0]
+    host = address.rsplit(":", 1)[0].strip("[]")
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
+def _set(conf: zenoh.Config, path: str, value: Any) -> None:
+    conf.insert_json5(path, json.dumps(value))
+
+
+def config(
+    mode: str = "peer",
+    connect: Sequence[str] = (),
+    listen: Sequence[str] = (),
+    config_file: str | None = None,
+    lease_ms: int = 1000,
+    connect_timeout_ms: int | None = None,
+) -> zenoh.Config:
+    """A session config: `config_file` (JSON5) if given, then these overrides.
+
+    mode: "peer", "client" or "router". connect / listen: Zenoh endpoints such as
+    ``tcp/127.0.0.1:7447``; empty keeps the file's, or Zenoh's default (a router listens on
+    ``tcp/[::]:7447``, a peer on ``tcp/[::]:0``, except that a peer whose connect
+    endpoints are all loopback listens on ``tcp/127.0.0.1:0``, which gossip advertises). Multicast scouting is always off;
+    gossip is on, so peers connected to a common peer or router find each other and link
+    directly. lease_ms: the transport lease, after which a silent (frozen, cut-off)
+    process's liveliness tokens drop. connect_timeout_ms: how long `zenoh.open` waits for
+    the connect endpoints; default -1 (forever) for a client, which cannot work without
+    its router, and Zenoh's own for a peer (its open returns at once and connects later).
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
+    if lease_ms <= 0:
+        raise ValueError(f"lease_ms {lease_ms}: expected a positive number of milliseconds")
+    if config_file is not None:
+        conf = zenoh.Config.from_json5(Path(config_file).read_text())
+    else:
+        conf = zenoh.Config()
+    _set(conf, "mode", mode)
+    if connect:
+        _set(conf, "connect/endpoints", list(connect))
+    if listen:
+        _set(conf, "listen/endpoints", list(listen))
+    elif mode == "peer" and config_file is None and connect and all(_is_loopback(e) for e in connect):
+        # Zenoh's default peer listener is tcp/[::]:0 on every interface, and gossip then
+        # has peers on one host link over eth0: keep a loopback run on loopback.
+        _set(conf, "listen/endpoints", ["tcp/127.0.0.1:0"])
+    _set(conf, "scouting/multicast/enabled", False)
+    _set(conf, "scouting/gossip/enabled", True)
+    _set(conf, "transport/link/tx/lease", int(lease_ms))
+    if connect_timeout_ms is None and mode == "client":
+        connect_timeout_ms = -1
+    if connect_timeout_ms is not None:
+        _set(conf, "connect/timeout_ms", int(connect_timeout_ms))
+    return conf
+
+
+def default_qos(key: str) -> dict[str, Any]:
+    """Publisher QoS for key: BLOCK everywhere; REAL_TIME and express for the lockstep keys."""
+    lockstep = key.endswith(_LOCKSTEP_SUFFIXES)
+    return {
+        "congestion_control": zenoh.CongestionControl.BLOCK,
+        "priority": zenoh.Priority.REAL_TIME if lockstep else zenoh.Priority.DATA,
+        "express": lockstep,
+    }
+
+
+class ZenohBus(Bus):
+    """One node's Zenoh session as a `Bus`. Close it (idempotent), or the process hangs at exit."""
+
+    def __init__(self, name: str, conf: zenoh.Config, qos: Callable[[str], dict[str, Any]] = default_qos) -> None:
+        """Open the session. qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it)."""
+        super().__init__(name)
+        self.qos = qos
+        self.session = zenoh.open(conf)
+        self._entities: list[Any] = []  # subscribers, queryables, tokens: undeclared on close
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._served: dict[str, bytes] = {}
+        self._state = threading.Lock()
+        self._closed = False
+        self.callback_errors = 0
+
+    # -- publishing ---------------------------------------------------------
+
+    def _publisher(self, key: str) -> zenoh.Publisher | None:
+        with self._state:
+            if self._closed:
+                return None
+            pub = self._publishers.get(key)
+            if pub is None:
+                pub = self.session.declare_publisher(key, **self.qos(key))
+                self._publishers[key] = pub
+            return pub
+
+    def publish(self, key: str, msg: Any) -> None:
+        self.publish_raw(key, messages.encode(msg))
+
+    def publish_raw(self, key: str, payload: bytes) -> None:
+        """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""
+        pub = self._publisher(key)
+        if pub is None:
+            return
+        try:
+            pub.put(payload)
+        except zenoh.ZError:
+            if not self._closed:  # closed meanwhile, by another thread: as above
+                raise
+
+    # -- subscribing --------------------------------------------------------
+
+    def _guard_failed(self, what: str) -> None:
+        with self._lock:
+            self.callback_errors += 1
+            first = self.callback_errors == 1
+        if first:
+            log.exception("%s: a %s callback raised (logged once; counted in callback_errors)", self.name, what)
+
+    def _declare(self, make: Any) -> None:
+        with self._state:
+            if self._closed:
+                raise RuntimeError(f"{self.name}: bus is closed")
+            self._entities.append(make())
+
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    self.deliver(str(sample.key_expr), sample.payload.to_bytes(), expect, handler)
+            except BaseException:  # nothing may escape into Zenoh's thread
+                self._guard_failed("subscriber")
+
+        self._declare(lambda: self.session.declare_subscriber(pattern, on_sample))
+
+    def token(self, key: str) -> None:
+        self._declare(lambda: self.session.liveliness().declare_token(key))
+
+    def watch(self, pattern: str, watcher: Watcher) -> None:
+        def on_change(sample: zenoh.Sample) -> None:
+            try:
+                watcher(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+            except BaseException:
+                self._guard_failed("liveliness watcher")
+
+        self._declare(lambda: self.session.liveliness().declare_subscriber(pattern, on_change, history=True))
+
+    # -- the scenario queryable ---------------------------------------------
+
+    def serve(self, key: str, payload: bytes) -> None:
+        """Answer queries on key with payload; serving the same key again replaces it."""
+        with self._state:
+            known = key in self._served
+            self._served[key] = bytes(payload)
+        if known:
+            return
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                with query:
+                    query.reply(key, self._served[key])
+            except BaseException:
+                self._guard_failed("queryable")
+
+        self._declare(lambda: self.session.declare_queryable(key, on_query))
+
+    def query(self, key: str, timeout: float) -> bytes | None:
+        """The first successful reply's bytes within timeout seconds, or None."""
+        with self._state:
+            if self._closed:
+                return None
+        try:
+            replies = self.session.get(key, timeout=float(timeout))
+            for reply in replies:
+                sample = reply.ok
+                if sample is not None:
+                    return sample.payload.to_bytes()
+        except zenoh.ZError as exc:
+            log.debug("%s: query %s failed: %s", self.name, key, exc)
+        return None
+
+    # -- closing --------------------------------------------------------------
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Undeclare everything and close the session; idempotent, never raises."""
+        with self._state:
+            if self._closed:
+                return
+            self._closed = True
+            entities = self._entities[::-1] + list(self._publishers.values())
+            self._entities, self._publishers = [], {}
+        for entity in entities:
+            try:
+                entity.undeclare()
+            except Exception as exc:  # closing must go on
+                log.debug("%s: undeclare failed: %s", self.name, exc)
+        try:
+            self.session.close()
+        except Exception as exc:
+            log.warning("%s: closing the Zenoh session failed: %s", self.name, exc)
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def router(listen: Sequence[str], config_file: str | None = None, lease_ms: int = 1000) -> zenoh.Session:
+    """An open router-mode session listening on `listen`; the caller closes it."""
+    if not listen and config_file is None:
+        raise ValueError("a router needs at least one listen endpoint")
+    return zenoh.open(config("router", listen=listen, config_file=config_file, lease_ms=lease_ms))
+
+
+def run_router(
+    listen: Sequence[str],
+    stop_event: threading.Event,
+    config_file: str | None = None,
+    lease_ms: int = 1000,
+    poll: float = 0.2,
+) -> None:
+    """Run a router until stop_event is set (`fleet router`); always closes the session.
+
+    Waits in short slices so that a signal handler raising in the main thread is honoured.
+    """
+    session = router(listen, config_file, lease_ms)
+    try:
+        while not stop_event.wait(poll):
+            pass
+    finally:
+        session.close()

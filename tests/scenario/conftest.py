@@ -1,0 +1,26 @@
+"""Scenario runs shared by the outcome tests: each scenario runs once per session."""
+
+from pathlib import Path
+
+import pytest
+
+from fleet import scenario as scenario_io
+from fleet.launcher import run_memory
+
+ROOT = Path(__file__).resolve().parents[2]
+_CACHE: dict[tuple[str, tuple[str, ...]], tuple[dict, Path]] = {}
+
+
+@pytest.fixture(scope="session")
+def run_scenario(tmp_path_factory):
+    """Run a shipped scenario over the in-memory bus (cached): (metrics, run directory)."""
+
+    def run(name: str, *overrides: str) -> tuple[dict, Path]:
+        key = (name, overrides)
+        if key not in _CACHE:
+            sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides)
+            out = tmp_path_factory.mktemp(name)
+            _CACHE[key] = (run_memory(sc, out), out)
+        return _CACHE[key]
+
+    return run

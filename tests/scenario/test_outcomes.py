@@ -1,0 +1,62 @@
+"""Scenario outcomes: collisions, goals, clearance, formation error, reproducibility."""
+
+import pytest
+
+PAPER = ["paper-test-1", "paper-test-2", "paper-test-3"]
+OWN = ["four-followers", "head-on", "dense-field", "wide-slots"]
+
+
+def assert_safe_and_arrived(result: dict) -> None:
+    assert result["completed"]
+    assert result["collisions"] == [], result["collisions"]
+    for vid, v in result["vessels"].items():
+        assert v["reached_goal"], f"{vid} did not reach its end area"
+        assert v["min_clearance"] >= 3.0, f"{vid} came within {v['min_clearance']} m of an obstacle"
+    # hulls are 7.02 m long: centres closer than that would be a collision
+    assert result["min_separation"] > 7.02
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_paper_tests_are_safe_and_reach_their_goals(run_scenario, name):
+    result, _ = run_scenario(name)
+    assert_safe_and_arrived(result)
+
+
+def test_test_one_keeps_formation_in_open_water(run_scenario):
+    # paper Fig. 7g: E below 10 m in open water
+    result, _ = run_scenario("paper-test-1")
+    for vid in ("follower1", "follower2"):
+        e_open = result["vessels"][vid]["E_open"]
+        assert e_open is not None and e_open["ticks"] >= 20, f"{vid}: no open-water stretch"
+        assert e_open["mean"] < 10.0, f"{vid}: open-water formation error {e_open['mean']} m"
+
+
+def test_test_one_takes_about_as_long_as_the_paper(run_scenario):
+    # the paper's formation arrives at 281 s; a run far from that is a different controller
+    result, _ = run_scenario("paper-test-1")
+    assert 230.0 <= result["vessels"]["leader"]["time_to_goal"] <= 330.0
+
+
+@pytest.mark.parametrize("name", OWN)
+def test_untuned_scenarios_are_safe_and_reach_their_goals(run_scenario, name):
+    result, _ = run_scenario(name)
+    assert_safe_and_arrived(result)
+
+
+def test_same_scenario_and_seed_repeat_byte_for_byte(run_scenario):
+    from fleet import scenario as scenario_io
+    from fleet.launcher import run_memory
+
+    from .conftest import ROOT
+
+    first, first_dir = run_scenario("paper-test-2")
+    second_dir = first_dir.parent / "again"
+    run_memory(scenario_io.load(ROOT / "scenarios" / "paper-test-2.toml"), second_dir)
+    assert (first_dir / "timeseries.csv").read_bytes() == (second_dir / "timeseries.csv").read_bytes()
+
+
+def test_another_seed_gives_another_field(run_scenario):
+    a, a_dir = run_scenario("paper-test-1")
+    b, b_dir = run_scenario("paper-test-1", "run.seed=8")
+    assert (a_dir / "timeseries.csv").read_bytes() != (b_dir / "timeseries.csv").read_bytes()
+    assert_safe_and_arrived(b)
