@@ -7,9 +7,15 @@ every node does), and publishes it back; the clock stops when this process's sub
 has decoded the echo. Codec included, both ways. Every round trip waits for the previous
 one (lockstep), so this is latency, not throughput.
 
-Variants: ``express`` (True: not held for batching) and ``priority`` of the publishers,
-and ``via_router`` (both ends are clients of a `fleet.zenoh_bus.router` in a third
-process, instead of peer to peer).
+Variants (`VARIANTS`): the publishers' ``priority`` and ``express`` (sent at once, not
+batched), interleaved round trip by round trip so that they share the machine's load; and
+``via_router`` (both ends clients of a `fleet.zenoh_bus.router` in a third process,
+instead of peer to peer). `fleet.zenoh_bus` uses REAL_TIME + express for the lockstep keys.
+
+Measured (2 cores, other work running, load 4-6; n = 1000 per variant), p50 / p99 µs:
+peer-peer REAL_TIME+express 280-500 / 1000-4000; REAL_TIME without express 400-1200
+(consistently the slowest); DATA with or without express about as REAL_TIME+express;
+through the router about 600 / 2000-7000.
 
 Run ``python benchmarks/bus_latency.py [-n 500]``: prints a markdown table.
 """
@@ -32,21 +38,33 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 RUN = "bench"
-PING_KEY = f"fleet/{RUN}/vessel/a/report"  # what this process publishes
-PONG_KEY = f"fleet/{RUN}/vessel/b/report"  # what the echo publishes back
+# Variant name -> (priority, express). Each variant has its own ping and pong keys, and the
+# round trips cycle through the variants, so they share whatever load the machine has.
+VARIANTS: dict[str, tuple[str, bool]] = {
+    "rt-express": ("REAL_TIME", True),
+    "rt": ("REAL_TIME", False),
+    "data": ("DATA", False),
+    "data-express": ("DATA", True),
+}
 
 
-def _qos(express: bool, priority: str):  # noqa: ANN202
+def _ping(variant: str) -> str:
+    return f"fleet/{RUN}/{variant}/vessel/a/report"  # what this process publishes
+
+
+def _pong(variant: str) -> str:
+    return f"fleet/{RUN}/{variant}/vessel/b/report"  # what the echo publishes back
+
+
+def _qos(key: str) -> dict[str, Any]:
     import zenoh
 
-    def qos(key: str) -> dict[str, Any]:
-        return {
-            "congestion_control": zenoh.CongestionControl.BLOCK,
-            "priority": getattr(zenoh.Priority, priority),
-            "express": express,
-        }
-
-    return qos
+    priority, express = VARIANTS[key.split("/")[2]]
+    return {
+        "congestion_control": zenoh.CongestionControl.BLOCK,
+        "priority": getattr(zenoh.Priority, priority),
+        "express": express,
+    }
 
 
 def _report(sender: str, k: int):  # noqa: ANN202
@@ -60,84 +78,87 @@ def _report(sender: str, k: int):  # noqa: ANN202
     )  # fmt: skip
 
 
-def _echo(conf: dict[str, Any], express: bool, priority: str) -> None:
+def _echo(conf: dict[str, Any]) -> None:
     import dataclasses
 
     from fleet import messages, zenoh_bus
 
-    bus = zenoh_bus.ZenohBus("echo", zenoh_bus.config(**conf), qos=_qos(express, priority))
-    inbox: queue.Queue[Any] = queue.Queue()
+    bus = zenoh_bus.ZenohBus("echo", zenoh_bus.config(**conf), qos=_qos)
+    inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
     try:
-        bus.subscribe(PING_KEY, messages.Report, inbox.put)
+        for v in VARIANTS:
+            bus.subscribe(_ping(v), messages.Report, lambda m, v=v: inbox.put((v, m)))
         bus.token(f"fleet/{RUN}/alive/agent/b")
         print("ready", flush=True)
         while True:
-            msg = inbox.get()
+            v, msg = inbox.get()
             if msg.k < 0:
                 break
-            bus.publish(PONG_KEY, dataclasses.replace(msg, sender="b"))
+            bus.publish(_pong(v), dataclasses.replace(msg, sender="b"))
     finally:
         bus.close()
 
 
-def round_trip_latency(n: int = 500, express: bool = True, priority: str = "REAL_TIME", via_router: bool = False, warmup: int = 50) -> dict:
-    """p50/p99/mean/max µs of n publish -> echo process -> publish-back round trips."""
+def round_trip_latency(n: int = 500, via_router: bool = False, warmup: int = 50) -> dict:
+    """p50/p99/mean/max µs of n publish -> echo process -> publish-back round trips, per variant.
+
+    Returns {"bytes": ..., "via_router": ..., "n": ..., variant: {"p50_us", "p99_us",
+    "mean_us", "max_us"}} for each of `VARIANTS`; "p50_us"/"p99_us" at the top level are
+    those of what `fleet.zenoh_bus` uses for lockstep keys (REAL_TIME, express).
+    """
     import numpy as np
 
     from fleet import messages, zenoh_bus
 
-    port = zenoh_bus.free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tcp/127.0.0.1:{zenoh_bus.free_port()}"
     procs: list[subprocess.Popen] = []
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
     def spawn(*args: str) -> subprocess.Popen:
         p = subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True, env=env)
         procs.append(p)
+        assert p.stdout is not None and p.stdout.readline().strip() == "ready", f"{args[0]} did not start"
         return p
 
     if via_router:
-        router = spawn("--router", endpoint)
-        assert router.stdout is not None and router.stdout.readline().strip() == "ready"
-        mine = {"mode": "client", "connect": [endpoint]}
-        theirs = mine
+        spawn("--router", endpoint)
+        mine = theirs = {"mode": "client", "connect": [endpoint]}
     else:
-        mine = {"mode": "peer", "listen": [endpoint]}
-        theirs = {"mode": "peer", "connect": [endpoint]}
-    bus = zenoh_bus.ZenohBus("ping", zenoh_bus.config(**mine), qos=_qos(express, priority))
+        mine, theirs = {"mode": "peer", "listen": [endpoint]}, {"mode": "peer", "connect": [endpoint]}
+    bus = zenoh_bus.ZenohBus("ping", zenoh_bus.config(**mine), qos=_qos)
     try:
         got = threading.Event()
         alive = threading.Event()
-        bus.subscribe(PONG_KEY, messages.Report, lambda m: got.set())
+        for v in VARIANTS:
+            bus.subscribe(_pong(v), messages.Report, lambda m: got.set())
         bus.watch(f"fleet/{RUN}/alive/agent/b", lambda k, a: alive.set() if a else None)
-        echo = spawn("--echo", json.dumps(theirs), json.dumps(express), priority)
-        assert echo.stdout is not None and echo.stdout.readline().strip() == "ready"
+        spawn("--echo", json.dumps(theirs))
         if not alive.wait(10.0):
             raise TimeoutError("the echo process never showed up")
         msg = _report("a", 0)
-        size = len(messages.encode(msg))
-        times = []
-        for i in range(warmup + n):
+        names = list(VARIANTS)
+        times: dict[str, list[float]] = {v: [] for v in names}
+        for i in range(len(names) * (warmup + n)):
+            v = names[i % len(names)]
             got.clear()
             t0 = time.perf_counter_ns()
-            bus.publish(PING_KEY, msg)
+            bus.publish(_ping(v), msg)
             if not got.wait(5.0):
                 raise TimeoutError(f"round trip {i} lost")
-            if i >= warmup:
-                times.append((time.perf_counter_ns() - t0) / 1e3)
-        bus.publish(PING_KEY, _report("a", -1))
-        us = np.array(times)
-        return {
-            "n": n,
-            "bytes": size,
-            "express": express,
-            "priority": priority,
-            "via_router": via_router,
-            "p50_us": float(np.percentile(us, 50)),
-            "p99_us": float(np.percentile(us, 99)),
-            "mean_us": float(us.mean()),
-            "max_us": float(us.max()),
-        }
+            if i >= len(names) * warmup:
+                times[v].append((time.perf_counter_ns() - t0) / 1e3)
+        bus.publish(_ping(names[0]), _report("a", -1))
+        out: dict[str, Any] = {"n": n, "bytes": len(messages.encode(msg)), "via_router": via_router}
+        for v, ts in times.items():
+            us = np.array(ts)
+            out[v] = {
+                "p50_us": float(np.percentile(us, 50)),
+                "p99_us": float(np.percentile(us, 99)),
+                "mean_us": float(us.mean()),
+                "max_us": float(us.max()),
+            }
+        out["p50_us"], out["p99_us"] = out["rt-express"]["p50_us"], out["rt-express"]["p99_us"]
+        return out
     finally:
         bus.close()
         for p in procs[::-1]:  # the echo ends on its own (k < 0); the router on SIGTERM
@@ -168,31 +189,28 @@ def _router(endpoint: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("-n", type=int, default=500)
-    ap.add_argument("--echo", nargs=3, metavar=("CONF", "EXPRESS", "PRIORITY"), help=argparse.SUPPRESS)
+    ap.add_argument("-n", type=int, default=500, help="round trips per variant (default 500)")
+    ap.add_argument("--echo", metavar="CONF", help=argparse.SUPPRESS)
     ap.add_argument("--router", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.echo:
-        _echo(json.loads(args.echo[0]), json.loads(args.echo[1]), args.echo[2])
+        _echo(json.loads(args.echo))
         return
     if args.router:
         _router(args.router)
         return
-    print("| topology | priority | express | bytes | p50 µs | p99 µs | mean µs | max µs |")
-    print("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |")
-    for via_router, priority, express in (
-        (False, "REAL_TIME", True),
-        (False, "REAL_TIME", False),
-        (False, "DATA", False),
-        (True, "REAL_TIME", True),
-    ):
-        r = round_trip_latency(args.n, express=express, priority=priority, via_router=via_router)
+    print("| topology | priority, express | bytes | p50 µs | p99 µs | mean µs | max µs |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: |")
+    for via_router in (False, True):
+        r = round_trip_latency(args.n, via_router=via_router)
         topo = "client-router-client" if via_router else "peer-peer"
-        print(
-            f"| {topo} | {priority} | {express} | {r['bytes']} | {r['p50_us']:.0f} | {r['p99_us']:.0f} "
-            f"| {r['mean_us']:.0f} | {r['max_us']:.0f} |",
-            flush=True,
-        )
+        for v, (priority, express) in VARIANTS.items():
+            q = r[v]
+            print(
+                f"| {topo} | {priority}{', express' if express else ''} | {r['bytes']} | {q['p50_us']:.0f} "
+                f"| {q['p99_us']:.0f} | {q['mean_us']:.0f} | {q['max_us']:.0f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -21,16 +21,25 @@ class Progress:
     def __init__(self, label: str, stream=sys.stderr) -> None:
         self.label, self.stream = label, stream
         self.last = 0.0
+        self.last_step = -1
         self.started = time.monotonic()
 
     def __call__(self, t: float, total: float) -> None:
         now = time.monotonic()
-        if now - self.last < 0.1 and t < total:
+        # On a terminal, redraw ten times a second; in a log, a line every 10 %.
+        tty = self.stream.isatty()
+        if tty and now - self.last < 0.1 and t < total:
             return
+        if not tty:
+            step = int(10 * min(1.0, t / total)) if total > 0 else 10
+            if step <= self.last_step and t < total:
+                return
+            self.last_step = step
         self.last = now
         frac = min(1.0, t / total) if total > 0 else 1.0
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        self.stream.write(f"\r{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall")
+        end = "" if tty else "\n"
+        self.stream.write(f"\r{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall{end}")
         self.stream.flush()
 
     def close(self) -> None:
@@ -118,6 +127,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_router(args: argparse.Namespace) -> int:
+    import threading
+
+    from fleet import shell, zenoh_bus
+
+    listen = args.listen or ["tcp/0.0.0.0:7447"]
+    stop = threading.Event()
+    shell.install_signals()
+    print(f"fleet router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
+    try:
+        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config)
+    except shell.Stop:
+        stop.set()
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -136,6 +161,11 @@ def parser() -> argparse.ArgumentParser:
     check.add_argument("scenario")
     check.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     check.set_defaults(func=cmd_check)
+
+    router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
+    router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")
+    router.add_argument("--zenoh-config", metavar="FILE")
+    router.set_defaults(func=cmd_router)
     return ap
 
 

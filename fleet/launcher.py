@@ -213,6 +213,14 @@ def run_zenoh(
                 time.sleep(0.05)
             if sim.proc is not None and sim.proc.returncode != 0:
                 raise RuntimeError(f"world-sim exited with status {sim.proc.returncode}; see {out_dir / 'logs'}")
+            # The run is over: the other nodes leave on their own once they hear it.
+            deadline = time.monotonic() + STOP_GRACE
+            for ch in children:
+                if ch.proc is not None:
+                    try:
+                        ch.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                    except subprocess.TimeoutExpired:
+                        pass
     finally:
         stop_all(children)
     metrics_file = out_dir / "metrics.json"

@@ -25,10 +25,21 @@ and ``express`` (sent at once, not held for batching: see ``benchmarks/bus_laten
 A short lease (1 s by default) makes a frozen or cut-off process's liveliness tokens
 disappear within about a second; a killed one's disappear at once (its socket closes).
 
-Pitfalls this module guards against (docs in ``shared/notes/middleware.md``): a process
-that declared callback subscribers and never closed its session hangs at exit, so always
-`close` (it is idempotent; ``with ZenohBus(...) as bus:`` or ``finally: bus.close()``);
-never fork after `zenoh.open` (start nodes as fresh interpreters).
+Start-up: a peer's `zenoh.open` returns once its connect endpoints and the peers gossip
+names are linked (a few ms on loopback); if the hub is not up yet it returns after about
+0.5 s and keeps retrying in the background. A client (``connect/timeout_ms`` -1) blocks
+until its router answers. A query that meets no queryable returns None at once, and a
+fresh declaration reaches the other processes asynchronously: poll (as
+`fleet.shell.fetch_scenario` does), or wait for a liveliness token first.
+
+Pitfalls (``shared/notes/middleware.md``): a process that declared callback subscribers
+and never closed its session hangs at exit. Always `close` (idempotent, never raises;
+``with ZenohBus(...) as bus:`` or ``finally: bus.close()``); as a safety net every bus
+also closes itself when the interpreter begins to shut down, before Python joins threads
+(measured: an unclosed bus then exits 0 instead of hanging). Never fork after
+`zenoh.open`: start nodes as fresh interpreters. Callbacks (subscriber, watcher,
+queryable) run on a Python thread that Zenoh feeds; they never let an exception out
+(counted in `ZenohBus.callback_errors`, logged once) and must not call back into the bus.
 """
 
 from __future__ import annotations
@@ -81,11 +92,11 @@ def config(
     """A session config: `config_file` (JSON5) if given, then these overrides.
 
     mode: "peer", "client" or "router". connect / listen: Zenoh endpoints such as
-    ``tcp/127.0.0.1:7447``; empty keeps the file's, or Zenoh's default (a router listens on
-    ``tcp/[::]:7447``, a peer on ``tcp/[::]:0``, except that a peer whose connect
-    endpoints are all loopback listens on ``tcp/127.0.0.1:0``, which gossip advertises). Multicast scouting is always off;
-    gossip is on, so peers connected to a common peer or router find each other and link
-    directly. lease_ms: the transport lease, after which a silent (frozen, cut-off)
+    ``tcp/127.0.0.1:7447``; empty keeps the file's, or Zenoh's default (a router listens
+    on ``tcp/[::]:7447``, a peer on ``tcp/[::]:0``), except that a peer whose connect
+    endpoints are all loopback listens on ``tcp/127.0.0.1:0``, which gossip advertises.
+    Multicast scouting is always off; gossip is on, so peers connected to a common peer
+    or router find each other and link directly. lease_ms: the transport lease, after which a silent (frozen, cut-off)
     process's liveliness tokens drop. connect_timeout_ms: how long `zenoh.open` waits for
     the connect endpoints; default -1 (forever) for a client, which cannot work without
     its router, and Zenoh's own for a peer (its open returns at once and connects later).
@@ -117,6 +128,23 @@ def config(
     return conf
 
 
+def _close_before_thread_join(bus: ZenohBus) -> None:
+    """A safety net for the exit hang: close the bus when the interpreter starts to shut down.
+
+    A session with callback subscribers left open makes Python wait forever at exit for
+    Zenoh's callback threads, before `atexit` handlers run. `threading._register_atexit`
+    (private, CPython 3.9+) runs before those threads are joined; measured: without it the
+    process hangs, with it it exits 0. Shells must still close in `finally`.
+    """
+    register = getattr(threading, "_register_atexit", None)
+    if register is None:
+        return
+    try:
+        register(bus.close)
+    except RuntimeError:  # already shutting down
+        pass
+
+
 def default_qos(key: str) -> dict[str, Any]:
     """Publisher QoS for key: BLOCK everywhere; REAL_TIME and express for the lockstep keys."""
     lockstep = key.endswith(_LOCKSTEP_SUFFIXES)
@@ -140,7 +168,8 @@ class ZenohBus(Bus):
         self._served: dict[str, bytes] = {}
         self._state = threading.Lock()
         self._closed = False
-        self.callback_errors = 0
+        self.callback_errors = 0  # handler, watcher or queryable exceptions caught on Zenoh's threads
+        _close_before_thread_join(self)
 
     # -- publishing ---------------------------------------------------------
 

@@ -54,6 +54,7 @@ class Simulator:
         self.timing: list[tuple[float, str, float]] = []
         self.meta = meta or {}
         self.agent_ids = [v.id for v in scenario.vessels]
+        self.finished = False  # after the last tick, agents leaving is not news
 
     def start(self) -> None:
         k = self.keys
@@ -79,7 +80,7 @@ class Simulator:
             if vessel in self.agent_ids:
                 if alive:
                     self.alive.add(vessel)
-                elif vessel in self.alive:
+                elif vessel in self.alive and not self.finished:
                     self.alive.discard(vessel)
                     self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
                     log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
@@ -129,10 +130,11 @@ class Simulator:
             world.record(obs.circles, targets)
             if progress is not None:
                 progress(t, run.duration)
-            if world.done():
+            if world.done(self.alive):
                 break
             world.advance(obs.circles, obs.ids)
         wall = time.monotonic() - started
+        self.finished = True
         self.bus.publish(self.keys.clock, messages.Tick(NAME, world.k, world.t, (), done=True))
         self.collect_stats()
         return self.finish(wall)

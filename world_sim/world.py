@@ -154,8 +154,9 @@ class World:
         self.collisions.append({"t": t, "vessel": pair[0], "with": pair[1]})
         self.events.append({"t": t, "kind": "collision", "vessel": pair[0], "with": pair[1]})
 
-    def done(self) -> bool:
-        """Every vessel in its end area, or the duration is up."""
-        if all(tr.reached_at is not None for tr in self.truth.values()):
+    def done(self, live: set[str] | None = None) -> bool:
+        """Every vessel that still has an agent in its end area, or the duration is up."""
+        deciding = [v for v in self.ids if live is None or v in live]
+        if deciding and all(self.truth[v].reached_at is not None for v in deciding):
             return True
         return self.t >= self.scenario.run.duration - 1e-9

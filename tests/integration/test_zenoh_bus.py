@@ -446,6 +446,40 @@ def test_three_processes_peers_reach_each_other(spawn, endpoint):
     assert messages.decode(bytes.fromhex(got["hex"])).k == 5
 
 
+def test_clients_through_a_router(spawn, endpoint):
+    """`fleet router`'s topology: clients wait for the router, data goes through it."""
+    from fleet import zenoh_bus
+
+    code = (
+        "import signal, threading\n"
+        "from fleet import zenoh_bus\n"
+        "stop = threading.Event()\n"
+        "signal.signal(signal.SIGTERM, lambda *_: stop.set())\n"
+        f"zenoh_bus.run_router([{endpoint!r}], stop)\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    router = subprocess.Popen([sys.executable, "-c", code], env=env)
+    try:
+        keys = Keys("t7")
+        # No readiness signal from the router: the client's open waits for it (bounded here).
+        conf = zenoh_bus.config("client", connect=[endpoint], connect_timeout_ms=int(TIMEOUT * 1000))
+        with zenoh_bus.ZenohBus("parent", conf) as parent:
+            got = Collector()
+            parent.subscribe(keys.state("a"), messages.Report, got)  # any kind may be expected on any key
+            seen = Collector()
+            parent.watch(keys.alive_all, seen)
+            child = spawn("a", mode="client", connect=[endpoint])
+            child.do("token", key=keys.alive("agent", "a"))
+            seen.wait_for(lambda ev: alive_state(ev, keys.alive("agent", "a")) is True)
+            child.do("publish", key=keys.state("a"), hex=messages.encode(sample_report("a")).hex())
+            assert messages.equal(got.wait_for(lambda it: len(it) == 1)[0], sample_report("a"))
+            child.stop()
+            seen.wait_for(lambda ev: alive_state(ev, keys.alive("agent", "a")) is False)
+    finally:
+        router.terminate()
+        assert router.wait(timeout=5) == 0
+
+
 def test_close_is_idempotent_and_publish_after_close_is_a_no_op(endpoint):
     from fleet import zenoh_bus
 
@@ -460,6 +494,20 @@ def test_close_is_idempotent_and_publish_after_close_is_a_no_op(endpoint):
     bus.publish(Keys("x").clock, sample_tick())
     assert bus.query("fleet/x/scenario", timeout=0.1) is None
     assert bus.closed
+
+
+def test_a_forgotten_close_does_not_hang_the_exit(endpoint):
+    """Callback subscribers and an open session used to hang the interpreter at exit."""
+    code = (
+        "from fleet import zenoh_bus\n"
+        f"bus = zenoh_bus.ZenohBus('careless', zenoh_bus.config(listen=[{endpoint!r}]))\n"
+        "bus.subscribe('fleet/x/**', None, print)\n"
+        "bus.watch('fleet/x/**', print)\n"
+        "bus.token('fleet/x/alive/careless')\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.run([sys.executable, "-c", code], env=env, timeout=TIMEOUT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_callback_exceptions_never_escape(spawn, bus_at, endpoint):

@@ -1,0 +1,121 @@
+# Paper Test one as one container per node, on a private network (docs/deploy.md).
+#
+#   scripts/build-images              # fleet-node:local, offline (wheelhouse + fleet-base:local)
+#   docker-compose up                 # or `docker compose up` with Compose v2
+#   docker-compose down
+#
+# The run directory appears in ./runs/compose/<run>/ (metrics.json, timeseries.csv, ...).
+# Every node exits by itself when the run is over, so a plain `up` returns when it is done.
+# Do NOT add --abort-on-container-exit or --exit-code-from: an agent exits on the
+# simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
+# would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
+#
+# Topology: world-sim is the hub (it listens on 7447; every other node is a Zenoh peer that
+# connects to tcp/world-sim:7447). Gossip tells each peer the others' addresses and they link
+# directly, so the hub is only the meeting point and never relays peer-to-peer traffic. That
+# is the topology `fleet run` uses on one host; a separate router service would add a
+# container and, for clients, a hop, and buys nothing while every container can reach every
+# other. Use `fleet router` + `--mode client` across NATs and firewalls (docs/deploy.md).
+# Multicast scouting is off in the code (fleet/zenoh_bus.py), so nothing leaves the network.
+#
+# Variables (environment or an .env file next to this one):
+#   FLEET_RUN=paper-test-1             run name: every key under fleet/<run>/, and the run dir
+#   FLEET_SCENARIO=paper-test-1.toml   a file in ./scenarios (mounted read-only)
+#   FLEET_SIM_ARGS / FLEET_AGENT_ARGS  extra arguments, e.g. "--realtime 4" / "--realtime"
+#   FLEET_NETEM_LOSS / _DELAY / _JITTER / _METHOD   network faults on EVERY node container
+#                                      (scripts/container-entrypoint); for one container
+#                                      only, set them in a docker-compose.override.yml
+#   FLEET_NODE_IMAGE / FLEET_VIZ_IMAGE image names (default fleet-node:local, fleet-viz:local)
+#   FLEET_VIZ_WEB_PORT=9090, FLEET_VIZ_GRPC_PORT=9876   host ports of the viewer (profile viz)
+#
+# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local, i.e. rerun-sdk in the
+# wheelhouse): docker-compose --profile viz up, then open http://localhost:9090.
+#
+# The vessel services mirror the [[vessels]] of scenarios/paper-test-1.toml; another
+# scenario with other ids needs its own agent services.
+
+version: "3.9"
+
+x-node: &node
+  image: ${FLEET_NODE_IMAGE:-fleet-node:local}
+  init: true                   # a real PID 1: SIGTERM reaches the node, zombies are reaped
+  cap_add: [NET_ADMIN]         # only for FLEET_NETEM_* (tc / iptables in the entrypoint)
+  networks: [fleet]
+  restart: "no"
+  stop_grace_period: 10s
+  environment: &node-env
+    FLEET_NETEM_LOSS: ${FLEET_NETEM_LOSS:-}
+    FLEET_NETEM_DELAY: ${FLEET_NETEM_DELAY:-}
+    FLEET_NETEM_JITTER: ${FLEET_NETEM_JITTER:-}
+    FLEET_NETEM_METHOD: ${FLEET_NETEM_METHOD:-auto}
+
+services:
+  world-sim:
+    <<: *node
+    build:
+      context: .
+      target: node
+      args:
+        BASE: ${FLEET_BASE:-python:3.11-slim}
+    hostname: world-sim
+    command: >-
+      world-sim --scenario /scenarios/${FLEET_SCENARIO:-paper-test-1.toml}
+      --run ${FLEET_RUN:-paper-test-1} --out /runs/${FLEET_RUN:-paper-test-1}
+      --listen tcp/0.0.0.0:7447 ${FLEET_SIM_ARGS:-}
+    volumes:
+      - ./scenarios:/scenarios:ro
+      - ./runs/compose:/runs
+
+  obstacle-gen:
+    <<: *node
+    hostname: obstacle-gen
+    depends_on: [world-sim]
+    command: obstacle-gen --run ${FLEET_RUN:-paper-test-1} --connect tcp/world-sim:7447
+
+  leader:
+    <<: *node
+    hostname: leader
+    depends_on: [world-sim]
+    command: >-
+      vessel-agent --id leader --run ${FLEET_RUN:-paper-test-1}
+      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+
+  follower1:
+    <<: *node
+    hostname: follower1
+    depends_on: [world-sim]
+    command: >-
+      vessel-agent --id follower1 --run ${FLEET_RUN:-paper-test-1}
+      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+
+  follower2:
+    <<: *node
+    hostname: follower2
+    depends_on: [world-sim]
+    command: >-
+      vessel-agent --id follower2 --run ${FLEET_RUN:-paper-test-1}
+      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+
+  viz:
+    <<: *node
+    image: ${FLEET_VIZ_IMAGE:-fleet-viz:local}
+    build:
+      context: .
+      target: viz
+      args:
+        BASE: ${FLEET_BASE:-python:3.11-slim}
+    profiles: [viz]
+    hostname: viz
+    depends_on: [world-sim]
+    command: >-
+      python -m fleet.viz --mode web --run ${FLEET_RUN:-paper-test-1}
+      --connect tcp/world-sim:7447 ${FLEET_VIZ_ARGS:-}
+    networks: [fleet, viz-public]
+    ports:
+      - "${FLEET_VIZ_WEB_PORT:-9090}:9090"     # the Rerun web viewer (HTTP)
+      - "${FLEET_VIZ_GRPC_PORT:-9876}:9876"    # the gRPC stream the viewer in the browser reads
+
+networks:
+  fleet:
+    internal: true             # private: no route out, nothing published
+  viz-public: {}               # only the viz service, for its published ports
