@@ -80,6 +80,10 @@ class Bus(ABC):
         """Declare a liveliness token, held until the bus closes."""
 
     @abstractmethod
+    def drop_token(self, key: str) -> None:
+        """Withdraw a liveliness token declared earlier (watchers see it go)."""
+
+    @abstractmethod
     def watch(self, pattern: str, watcher: Watcher) -> None:
         """Call watcher(key, alive) for every token matching, present ones included."""
 
@@ -144,6 +148,15 @@ class MemoryBus(Bus):
             watchers = [w for pat, w, owner in self.hub.watchers if not owner.closed and matches(pat, key)]
         for w in watchers:
             w(key, True)
+
+    def drop_token(self, key: str) -> None:
+        with self.hub.lock:
+            if self.hub.tokens.get(key) is not self:
+                return
+            del self.hub.tokens[key]
+            watchers = [w for pat, w, owner in self.hub.watchers if not owner.closed and matches(pat, key)]
+        for w in watchers:
+            w(key, False)
 
     def watch(self, pattern: str, watcher: Watcher) -> None:
         with self.hub.lock:

@@ -31,13 +31,21 @@ Progress = Callable[[float, float], None]
 
 
 def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None) -> dict:
-    """Run every node of a scenario in this process over the in-memory bus; return metrics."""
+    """Run every node of a scenario in this process over the in-memory bus; return metrics.
+
+    Each node is a thread with its own bus handle. Process faults are played on the agents'
+    control inputs: kill ends the thread, pause withdraws its token and deafens it, restart
+    ends it and later starts a fresh agent, as the Zenoh launcher does with signals.
+    """
+    from fleet import messages
+
     name = run_name or scenario.run.name
     hub = Hub()
-    threads: list[threading.Thread] = []
     failures: list[BaseException] = []
+    threads: list[threading.Thread] = []
+    agents: dict[str, agent_node.Agent] = {}
 
-    def guard(target: Callable[[], None], bus: MemoryBus) -> Callable[[], None]:
+    def start(target: Callable[[], None], bus: MemoryBus) -> None:
         def body() -> None:
             try:
                 target()
@@ -47,30 +55,43 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
             finally:
                 bus.close()
 
-        return body
+        th = threading.Thread(target=body, daemon=True, name=bus.name)
+        threads.append(th)
+        th.start()
 
+    def start_agent(vessel_id: str) -> None:
+        bus = MemoryBus(hub, f"vessel-agent:{vessel_id}")
+        agents[vessel_id] = agent_node.Agent(bus, scenario, vessel_id, name)
+        start(agents[vessel_id].run, bus)
+
+    def on_event(event: messages.Event) -> None:
+        if event.kind != "fault" or event.data.get("vessel") not in agents:
+            return
+        vessel, what = str(event.data["vessel"]), str(event.data["fault"])
+        if what == "rejoin":
+            start_agent(vessel)
+        else:
+            agents[vessel].inbox.put("control", {"kill": "kill", "restart": "kill"}.get(what, what))
+
+    control = MemoryBus(hub, "launcher")
+    control.subscribe(messages.Keys(name).events, messages.Event, on_event)
     gen_bus = MemoryBus(hub, obstacle_node.NAME)
-    threads.append(threading.Thread(target=guard(lambda: obstacle_node.run(gen_bus, scenario, name), gen_bus), daemon=True))
-    for v in scenario.vessels:
-        bus = MemoryBus(hub, f"vessel-agent:{v.id}")
-        threads.append(
-            threading.Thread(target=guard(lambda b=bus, vid=v.id: agent_node.run(b, scenario, vid, name), bus), daemon=True)
-        )
     sim_bus = MemoryBus(hub, sim_node.NAME)
     sim = sim_node.Simulator(sim_bus, scenario, name, out_dir, meta={"bus": "memory", "clock": "lockstep"})
-    for th in threads:
-        th.start()
+    start(lambda: obstacle_node.run(gen_bus, scenario, name), gen_bus)
+    for v in scenario.vessels:
+        start_agent(v.id)
     try:
         result = sim.run(progress)
     finally:
         sim_bus.close()
+        control.close()
     for th in threads:
         th.join(timeout=5.0)
     if failures:
         raise RuntimeError(f"a node failed: {failures[0]!r}")
     # One OS process ran every node: metrics list it once.
-    result["nodes"] = result["nodes"][:1]
-    result["nodes"][0]["name"] = "fleet (memory bus)"
+    result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname()}]
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
@@ -111,6 +132,7 @@ class Child:
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             try:
+                os.killpg(self.proc.pid, signal.SIGCONT)  # a paused node must be able to hear SIGTERM
                 os.killpg(self.proc.pid, signal.SIGTERM)
             except ProcessLookupError:
                 pass
@@ -192,10 +214,13 @@ def run_zenoh(
         ch.start(env, out_dir / "logs")
     keys = messages.Keys(name)
     ticks: list[float] = []
+    faults: list[messages.Event] = []
     alive: set[str] = set()
+    agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
     try:
         with zenoh_bus.ZenohBus("fleet", zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"])) as bus:
             bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
+            bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)
             bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))
             sim = children[0]
             wanted = {keys.alive("world-sim", sim_node.NAME), keys.alive("obstacle-gen", obstacle_node.NAME)}
@@ -207,6 +232,8 @@ def run_zenoh(
                     raise RuntimeError(f"nodes did not come up within {startup_timeout:.0f} s: {', '.join(missing)}")
                 time.sleep(0.02)
             while sim.proc is not None and sim.proc.poll() is None:
+                while faults:
+                    _play_fault(faults.pop(0), children, agent_args, env, out_dir / "logs")
                 _check_children(children, during_startup=False)
                 if progress is not None and ticks:
                     progress(ticks[-1], scenario.run.duration)
@@ -238,6 +265,26 @@ def run_zenoh(
     if progress is not None:
         progress(result["sim_time"], scenario.run.duration)
     return result
+
+
+def _play_fault(event: object, children: list[Child], agent_args: dict[str, list[str]], env: dict[str, str], log_dir: Path) -> None:
+    """Carry out a process fault the simulator announced: signals, or a fresh agent."""
+    vessel, what = str(event.data.get("vessel")), str(event.data.get("fault"))  # type: ignore[attr-defined]
+    name = f"vessel-agent:{vessel}"
+    if what == "rejoin" and vessel in agent_args:
+        generation = sum(ch.name.startswith(name) for ch in children)
+        child = Child(f"{name}#{generation}", node_argv("vessel_agent.main", *agent_args[vessel]))
+        child.start(env, log_dir)
+        children.append(child)
+        return
+    signum = {"kill": signal.SIGKILL, "restart": signal.SIGKILL, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}.get(what)
+    running = [ch for ch in children if ch.name.split("#")[0] == name and ch.proc is not None and ch.proc.poll() is None]
+    if signum is None or not running:
+        return
+    try:
+        os.killpg(running[-1].proc.pid, signum)  # type: ignore[union-attr]
+    except ProcessLookupError:
+        pass
 
 
 def _check_children(children: list[Child], during_startup: bool) -> None:

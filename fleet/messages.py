@@ -190,6 +190,13 @@ def _unpack_value(kind: str, name: str, value: Any) -> Any:
     return value
 
 
+_WIRE = {"sender": "from", "kind": "event"}  # field names the envelope keeps for itself
+
+
+def _wire(name: str) -> str:
+    return _WIRE.get(name, name)
+
+
 _LAYOUT = {kind: [(f.name, _kind_of(str(f.type)), f) for f in fields(cls)] for kind, cls in MESSAGES.items()}
 
 
@@ -197,7 +204,7 @@ def encode(msg: Any) -> bytes:
     """A message as msgpack bytes."""
     body: dict[str, Any] = {"v": SCHEMA, "kind": msg.KIND}
     for name, kind, _ in _LAYOUT[msg.KIND]:
-        body["from" if name == "sender" else name] = _pack_value(kind, getattr(msg, name))
+        body[_wire(name)] = _pack_value(kind, getattr(msg, name))
     return msgpack.packb(body, use_bin_type=True)
 
 
@@ -222,13 +229,13 @@ def decode(payload: bytes, expect: type | None = None, sender: str | None = None
         raise Rejected(f"kind {kind!r} on a key for {expect.KIND!r}")
     values: dict[str, Any] = {}
     for name, ftype, f in _LAYOUT[kind]:
-        wire = "from" if name == "sender" else name
+        wire = _wire(name)
         if wire not in body:
             if f.default is MISSING and f.default_factory is MISSING:
                 raise Rejected(f"missing field {wire!r}")
             continue
         values[name] = _unpack_value(ftype, wire, body[wire])
-    extra = set(body) - {"v", "kind"} - {("from" if n == "sender" else n) for n, _, _ in _LAYOUT[kind]}
+    extra = set(body) - {"v", "kind"} - {_wire(n) for n, _, _ in _LAYOUT[kind]}
     if extra:
         raise Rejected(f"unknown fields {sorted(extra)}")
     if sender is not None and values.get("sender") != sender:

@@ -15,6 +15,13 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
     """metrics.json as a dict: outcome, indices per vessel, comms, events, nodes."""
     meta = extra.get("meta", {})
     vessels = metrics.vessel_indices(scenario, world.rows, timing, world.truth)
+    for name, counters in extra.get("node_counters", {}).items():
+        vessel = name.split(":", 1)[1] if name.startswith("vessel-agent:") else None
+        if vessel in vessels:
+            # how this vessel knew its peers, decision by decision: fresh, stale, contact, none
+            vessels[vessel]["peer_knowledge"] = {k[5:]: v for k, v in sorted(counters.items()) if k.startswith("peer_")}
+            vessels[vessel]["fallback_decisions"] = counters.get("fallback", 0)
+            vessels[vessel]["rejoins"] = counters.get("rejoins", 0)
     comms = {"sent": 0, "delivered": 0, "dropped": 0, "rejected": 0, "latency_mean": 0.0} | extra.get("comms", {})
     return {
         "scenario": scenario.run.name,

@@ -70,7 +70,7 @@ COLUMN_WALL = 0.25  # ... or every 0.25 s of wall time, whichever comes first
 
 SERIES = (  # entity name, view title
     ("V", "V, speed (m/s)"),
-    ("psi", "ψ, heading (deg)"),
+    ("psi", "ψ, heading (deg, unwrapped)"),
     ("n", "n, thruster (r/min)"),
     ("delta", "δ, propulsion angle (deg)"),
     ("T", "T, decision time (s)"),
@@ -162,6 +162,7 @@ class Visualiser:
         linger: float = 0.0,
         idle_timeout: float = 120.0,
         announce: bool = True,
+        stop: threading.Event | None = None,
     ) -> None:
         if mode not in MODES:
             raise ValueError(f"viz mode {mode!r}: expected one of {', '.join(MODES)}")
@@ -172,6 +173,7 @@ class Visualiser:
         self.run_name = run_name
         self.viewer_port, self.web_port, self.linger, self.idle_timeout = viewer_port, web_port, linger, idle_timeout
         self.announce = announce
+        self.stop = stop or threading.Event()  # set it to end the node (and its linger) early
         self.inbox = Inbox()
         self.rec: rr.RecordingStream | None = None
         self.viewer: subprocess.Popen | None = None
@@ -187,6 +189,7 @@ class Visualiser:
         self.states: dict[int, dict[str, messages.State]] = {}
         self.obstacles: dict[int, messages.Obstacles] = {}
         self.static_obstacles: dict[str, tuple[float, float, float]] = {}
+        self.headings: dict[str, tuple[float, float]] = {}  # vessel -> (last psi, unwrapped), rad
         self.movers: set[str] = set()  # obstacles whose style is logged (static)
         self.columns: dict[str, tuple[list[float], list[float]]] = {}
         self.ticks_queued = 0
@@ -302,7 +305,8 @@ class Visualiser:
         import rerun.blueprint as rrb
 
         (x0, x1), (y0, y1) = self.scenario.area
-        bounds = rrb.VisualBounds2D(x_range=[x0, x1], y_range=[-y1, -y0])  # map/world flips y
+        pad = 0.04 * max(x1 - x0, y1 - y0)
+        bounds = rrb.VisualBounds2D(x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad])  # map/world flips y
         series = [rrb.TimeSeriesView(origin=f"/series/{name}", name=title) for name, title in SERIES]
         comms = rrb.Vertical(
             rrb.TimeSeriesView(origin="/comms/staleness", name="Newest report's age (s)"),
@@ -416,7 +420,7 @@ class Visualiser:
         try:
             self.open()
             last = time.monotonic()
-            while not self.done:
+            while not self.done and not self.stop.is_set():
                 item = self.inbox.get(0.2)
                 if item is None:
                     if time.monotonic() - last > self.idle_timeout:
@@ -428,7 +432,7 @@ class Visualiser:
             self.drain()
             if self.linger > 0 and self.rec is not None and self.mode in ("web", "spawn"):
                 self._say(f"run over; serving the viewer {self.linger:.0f} s more")
-                time.sleep(self.linger)
+                self.stop.wait(self.linger)
         finally:
             self.close()
 
@@ -517,7 +521,10 @@ class Visualiser:
         rec.log(f"{base}/ranges", rr.Ellipses2D.from_fields(centers=np.repeat(here, 2, axis=0)))
         name = entity_name(vid)
         self.scalar(f"series/V/{name}", st.t, speed(x))
-        self.scalar(f"series/psi/{name}", st.t, math.degrees(psi))
+        raw, unwrapped = self.headings.get(vid, (psi, psi))
+        unwrapped += math.remainder(psi - raw, math.tau)  # no jumps at +-180 deg: a full turn is 360 more
+        self.headings[vid] = (psi, unwrapped)
+        self.scalar(f"series/psi/{name}", st.t, math.degrees(unwrapped))
         self.scalar(f"series/n/{name}", st.t, float(x[N]))
         self.states.setdefault(st.k, {})[vid] = st
         self.try_finish(st.k)
@@ -707,7 +714,8 @@ def run(bus: Bus, scenario: Scenario, run_name: str, mode: str, out_dir: Path | 
     is printed) or "rrd" (out_dir/recording.rrd only). With an out_dir every mode also
     writes recording.rrd. A viewer that cannot start is reported in one line and the node
     goes on recording to the file (or, with no out_dir, just consumes): it never holds
-    up the run. options: viewer_port, web_port, linger, idle_timeout, announce.
+    up the run. options: viewer_port, web_port, linger (s to keep serving a viewer after
+    the run), idle_timeout, announce (print one-line notices), stop (a threading.Event).
     """
     Visualiser(bus, scenario, run_name, mode, out_dir, **options).serve()
 

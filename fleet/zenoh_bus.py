@@ -163,7 +163,8 @@ class ZenohBus(Bus):
         super().__init__(name)
         self.qos = qos
         self.session = zenoh.open(conf)
-        self._entities: list[Any] = []  # subscribers, queryables, tokens: undeclared on close
+        self._entities: list[Any] = []  # subscribers, queryables: undeclared on close
+        self._tokens: dict[str, Any] = {}  # liveliness tokens by key
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._served: dict[str, bytes] = {}
         self._state = threading.Lock()
@@ -223,7 +224,16 @@ class ZenohBus(Bus):
         self._declare(lambda: self.session.declare_subscriber(pattern, on_sample))
 
     def token(self, key: str) -> None:
-        self._declare(lambda: self.session.liveliness().declare_token(key))
+        with self._state:
+            if self._closed:
+                raise RuntimeError(f"{self.name}: bus is closed")
+            self._tokens[key] = self.session.liveliness().declare_token(key)
+
+    def drop_token(self, key: str) -> None:
+        with self._state:
+            token = self._tokens.pop(key, None)
+        if token is not None:
+            token.undeclare()
 
     def watch(self, pattern: str, watcher: Watcher) -> None:
         def on_change(sample: zenoh.Sample) -> None:
@@ -280,8 +290,8 @@ class ZenohBus(Bus):
             if self._closed:
                 return
             self._closed = True
-            entities = self._entities[::-1] + list(self._publishers.values())
-            self._entities, self._publishers = [], {}
+            entities = list(self._tokens.values()) + self._entities[::-1] + list(self._publishers.values())
+            self._entities, self._publishers, self._tokens = [], {}, {}
         for entity in entities:
             try:
                 entity.undeclare()

@@ -143,3 +143,14 @@ def desired_position(
     """Where the follower should be at time t, with any change under way (eq. 13, 21): (2,)."""
     before, after, t1, t2 = active_slots(vessel_id, base, tasks, t)
     return transition(slot_position(leader, course, before), slot_position(leader, course, after), t, t1, t2)
+
+
+def elect_leader(vessels: tuple, alive: tuple[str, ...] | set[str]) -> str | None:
+    """Who leads, given the agents alive: the scenario's leader, else the follower with the
+    best (lowest) slot priority, ties by id. Every node computes the same answer from the
+    simulator's list of live agents, so failover needs no extra messages."""
+    leader = next(v for v in vessels if v.role == "leader")
+    if leader.id in alive:
+        return leader.id
+    ranked = sorted((v.slot.priority if v.slot else 1_000_000, v.id) for v in vessels if v.id in alive and v.role != "leader")
+    return ranked[0][1] if ranked else None

@@ -1,10 +1,18 @@
 """The vessel agent's shell: gather a snapshot for each tick, decide, publish report and command.
 
 Lockstep (ARCHITECTURE.md): deciding tick k, the agent waits for its own state of tick k,
-the obstacle report of tick k and the tick-(k-1) report of every peer the simulator lists
-as alive, then uses the newest report of each peer no newer than k-1. What arrives first
-never changes a decision, so a run is a pure function of its scenario and seed.
-In realtime mode it decides as soon as its state and the obstacles are in.
+the obstacle report of tick k and the tick-(k-1) report of every peer that the simulator
+listed as alive at both k-1 and k; the fault layer (`fleet.faults`) then decides which of
+those reports were lost and when the others became visible, and the pilot uses the newest
+visible report of each peer no newer than k-1. What arrives first never changes a
+decision, so a run is a pure function of its scenario and seed, faults included.
+
+Who leads is elected from the simulator's list of live agents (`formation.elect_leader`),
+so every agent agrees on it without a message of its own.
+
+An agent that missed ticks (paused, restarted) rejoins without waiting for peers and
+without the reports it held from before: the reports it missed are gone, as they would be
+on a real link. In realtime mode it decides as soon as its state and the obstacles are in.
 """
 
 from __future__ import annotations
@@ -19,9 +27,10 @@ import numpy as np
 
 from fleet import messages
 from fleet.bus import Bus, Inbox
+from fleet.faults import Fate, FaultLayer
 from fleet.model import course, speed
 from fleet.params import Scenario
-from vessel_agent import pilot
+from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
 
@@ -39,16 +48,20 @@ class Agent:
         self.keys = messages.Keys(run_name)
         self.pilot = pilot.Pilot.from_scenario(scenario, vessel_id)
         self.memory = pilot.Memory()
-        self.role = scenario.vessel(vessel_id).role
+        self.faults = FaultLayer(scenario.comms, scenario.run.seed, vessel_id, tuple(v.id for v in scenario.vessels))
         self.inbox = Inbox()
         self.ticks: dict[int, messages.Tick] = {}
         self.states: dict[int, messages.State] = {}
         self.obstacles: dict[int, messages.Obstacles] = {}
-        self.reports: dict[str, dict[int, messages.Report]] = {}
+        self.heard: dict[str, set[int]] = {}  # ticks of each peer's reports that reached the fault layer
+        self.reports: dict[str, dict[int, tuple[messages.Report, Fate]]] = {}
         self.alive_peers: set[str] = set()
-        self.sim_alive = False
         self.counters: Counter[str] = Counter()
         self.waiting_since: float | None = None
+        self.last_decided: int | None = None
+        self.last_alive: tuple[str, ...] = ()
+        self.paused = False
+        self.leader: str | None = None
 
     def start(self) -> None:
         k = self.keys
@@ -58,56 +71,91 @@ class Agent:
         self.bus.subscribe(f"{k.root}/vessel/*/report", messages.Report, self.inbox.handler("report"))
         self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("peer", (key.rsplit("/", 1)[-1], alive)))
         self.bus.watch(k.alive("world-sim", "*"), lambda key, alive: self.inbox.put("sim", alive))
+        self.warm_up()
         self.bus.token(k.alive("agent", self.id))
 
+    def warm_up(self) -> None:
+        """One throwaway decision, so that compiling the kernels is not timed as a decision."""
+        v = self.scenario.vessel(self.id)
+        state = np.zeros(9)
+        state[:3] = (v.start[0], v.start[1], v.heading)
+        snap = pilot.Snapshot(0.0, state, np.zeros((0, 5)), {}, {}, v.role, self.scenario.leader.id)
+        pilot.step(self.pilot, snap, pilot.Memory())
+
     def run(self, idle_timeout: float = 120.0) -> None:
-        """Serve ticks until the run is done or the simulator is gone."""
+        """Serve ticks until the run is done, the simulator is gone, or a `kill` control."""
         self.start()
-        next_k = 0
         last_seen = time.monotonic()
         while True:
             item = self.inbox.get(0.2)
             if item is not None:
                 last_seen = time.monotonic()
-                tag, msg = item
-                if tag == "tick":
-                    if msg.done:
-                        break
-                    self.ticks[msg.k] = msg
-                elif tag == "state":
-                    self.states[msg.k] = msg
-                elif tag == "obstacles":
-                    self.obstacles[msg.k] = msg
-                elif tag == "report":
-                    if msg.sender != self.id:
-                        self.reports.setdefault(msg.sender, {})[msg.k] = msg
-                elif tag == "peer":
-                    peer, alive = msg
-                    (self.alive_peers.add if alive else self.alive_peers.discard)(peer)
-                elif tag == "sim":
-                    self.sim_alive = msg
-                    if not msg:
-                        break
+                if not self.take(*item):
+                    break
             elif time.monotonic() - last_seen > idle_timeout:
                 log.warning("%s: nothing heard for %.0f s, stopping", self.id, idle_timeout)
                 break
-            # Catch up to the newest tick whose inputs are complete (older ones are skipped).
+            if self.paused:
+                continue
+            next_k = 0 if self.last_decided is None else self.last_decided + 1
             ready = [k for k in self.states if k >= next_k and self.ready(k)]
             if ready:
                 k = max(ready)
-                self.counters["skipped_ticks"] += k - next_k
                 self.decide(k)
-                next_k = k + 1
                 self.forget(k)
         self.publish_stats()
+
+    def take(self, tag: str, msg: object) -> bool:
+        """File one inbox item; False when the agent should stop."""
+        if tag == "control":
+            return self.control(str(msg))
+        if self.paused:
+            return True  # a paused process hears nothing
+        if tag == "tick":
+            assert isinstance(msg, messages.Tick)
+            if msg.done:
+                return False
+            self.ticks[msg.k] = msg
+        elif tag == "state":
+            self.states[msg.k] = msg  # type: ignore[attr-defined]
+        elif tag == "obstacles":
+            self.obstacles[msg.k] = msg  # type: ignore[attr-defined]
+        elif tag == "report":
+            assert isinstance(msg, messages.Report)
+            if msg.sender != self.id:
+                self.heard.setdefault(msg.sender, set()).add(msg.k)
+                fate = self.faults.fate(msg.sender, msg.k, msg.t)
+                if fate.delivered:
+                    self.reports.setdefault(msg.sender, {})[msg.k] = (msg, fate)
+        elif tag == "peer":
+            peer, up = msg  # type: ignore[misc]
+            (self.alive_peers.add if up else self.alive_peers.discard)(peer)
+        elif tag == "sim" and not msg:
+            return False
+        return True
+
+    def control(self, what: str) -> bool:
+        """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""
+        token = self.keys.alive("agent", self.id)
+        if what == "kill":
+            return False
+        if what == "pause":
+            self.paused = True
+            self.bus.drop_token(token)
+        elif what == "resume":
+            self.paused = False
+            self.ticks.clear(), self.states.clear(), self.obstacles.clear()
+            self.bus.token(token)
+        return True
 
     def ready(self, k: int) -> bool:
         """Whether tick k's inputs are all in (lockstep), or enough of them (realtime)."""
         if k not in self.states or k not in self.obstacles or k not in self.ticks:
             return False
-        if self.realtime or k == 0:
-            return True
-        missing = [p for p in self.ticks[k].alive if p != self.id and p in self.alive_peers and (k - 1) not in self.reports.get(p, {})]
+        if self.realtime or self.last_decided != k - 1:
+            return True  # the first tick, or rejoining: no report of k-1 is owed to us
+        owed = set(self.ticks[k].alive) & set(self.last_alive) - {self.id}
+        missing = [p for p in sorted(owed) if p in self.alive_peers and (k - 1) not in self.heard.get(p, set())]
         if not missing:
             self.waiting_since = None
             return True
@@ -116,25 +164,33 @@ class Agent:
             self.waiting_since = now
         if now - self.waiting_since > self.peer_wait:
             log.warning("%s: tick %d: no report from %s after %.0f s, deciding without", self.id, k, missing, self.peer_wait)
-            self.counters["peer_wait_timeouts"] += 1
+            self.counters["late_peers"] += 1
             self.waiting_since = None
             return True
         return False
 
     def snapshot(self, k: int) -> pilot.Snapshot:
-        state = self.states[k]
+        state, tick = self.states[k], self.ticks[k]
         reports = {}
         for peer, by_tick in self.reports.items():
-            usable = [j for j in by_tick if j <= k - 1]
-            if usable:
-                reports[peer] = report_of(by_tick[max(usable)])
-        contacts = {
-            cid: pilot.Contact(cid, *map(float, row)) for cid, row in zip(state.contact_ids, state.contacts)
-        }
-        return pilot.Snapshot(state.t, state.x, self.obstacles[k].circles, contacts, reports, self.role, self.scenario.leader.id)
+            visible = [j for j, (_, fate) in by_tick.items() if j <= k - 1 and fate.arrival <= state.t + 1e-9]
+            if visible:
+                reports[peer] = report_of(by_tick[max(visible)][0])
+        contacts = {cid: pilot.Contact(cid, *map(float, row)) for cid, row in zip(state.contact_ids, state.contacts)}
+        leader = formation.elect_leader(self.scenario.vessels, set(tick.alive) | {self.id})  # see Snapshot.live
+        role = "leader" if leader == self.id else "follower"
+        live = frozenset(tick.alive) | {self.id}
+        return pilot.Snapshot(state.t, state.x, self.obstacles[k].circles, contacts, reports, role, leader or self.id, live)
 
     def decide(self, k: int) -> None:
+        if self.last_decided is not None and k > self.last_decided + 1:
+            self.counters["rejoins"] += 1
+            self.reports.clear()
+        self.counters["skipped_ticks"] += k - (0 if self.last_decided is None else self.last_decided + 1)
         snap = self.snapshot(k)
+        if snap.leader_id != self.leader and self.leader is not None:
+            log.warning("%s: t=%.0f: %s leads now", self.id, snap.t, snap.leader_id)
+        self.leader = snap.leader_id
         started = time.perf_counter()
         out, self.memory = pilot.step(self.pilot, snap, self.memory)
         elapsed = time.perf_counter() - started
@@ -144,13 +200,14 @@ class Agent:
         x = snap.state
         self.bus.publish(
             self.keys.report(self.id),
-            messages.Report(self.id, k, snap.t, self.role, float(x[0]), float(x[1]), course(x), speed(x), float(x[8]), out.arrived, out.plan, out.plan_step),
+            messages.Report(self.id, k, snap.t, snap.role, float(x[0]), float(x[1]), course(x), speed(x), float(x[8]), out.arrived, out.plan, out.plan_step),
         )
         self.bus.publish(
             self.keys.command(self.id),
             messages.Command(self.id, k, snap.t, out.command[0], out.command[1], np.asarray(out.target), elapsed, out.arrived, out.fallback, out.peer_modes),
         )
         self.counters["decisions"] += 1
+        self.last_decided, self.last_alive = k, self.ticks[k].alive
 
     def forget(self, k: int) -> None:
         """Drop inputs no later decision can use (keep reports as old as the horizon)."""
@@ -161,9 +218,11 @@ class Agent:
         for by_tick in self.reports.values():
             for j in [j for j in by_tick if j < keep_from]:
                 del by_tick[j]
+        for heard in self.heard.values():
+            heard.difference_update([j for j in heard if j < k - 1])
 
     def publish_stats(self) -> None:
-        counters = dict(self.counters) | {"rejected": sum(self.bus.rejected.values())}
+        counters = dict(self.counters) | {"rejected": sum(self.bus.rejected.values()), "links": self.faults.summary()}
         name = f"vessel-agent:{self.id}"
         self.bus.publish(self.keys.stats, messages.Stats(self.id, name, os.getpid(), socket.gethostname(), counters))
 

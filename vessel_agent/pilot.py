@@ -69,13 +69,14 @@ class Snapshot:
     reports: dict[str, PeerReport]
     role: str
     leader_id: str
+    live: frozenset[str] = frozenset()  # the agents the simulator counts as alive
 
 
 @dataclass(frozen=True)
 class Memory:
     """The controller's memory between ticks."""
 
-    last_command: tuple[float, float] = (0.0, 0.0)
+    last_command: tuple[float, float] | None = None  # None: start from the actuators' state
     pd: formation.PDState = field(default_factory=formation.PDState)
     arrived: bool = False
 
@@ -104,11 +105,14 @@ class Pilot:
     interval: float
     tasks: tuple[Task, ...] = ()
     base_slot: Slot | None = None
+    fleet_goal: tuple[float, float] | None = None  # the leader's goal, for whoever leads
+    leader_rpm: float | None = None  # the leader's own limit n_Lm, for whoever leads
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vessel_id: str) -> Pilot:
-        v = scenario.vessel(vessel_id)
-        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot)
+        v, lead = scenario.vessel(vessel_id), scenario.leader
+        limit = lead.max_rpm if lead.max_rpm is not None else lead.model.max_rpm
+        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, limit)
 
 
 def peer_view(report: PeerReport | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
@@ -212,24 +216,34 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     rpm_limit = p.max_rpm
     pd_memory = memory.pd
     if snap.role == "leader":
-        target = np.asarray(v.goal if v.goal is not None else snap.state[:2], dtype=float)
+        goal = v.goal if v.goal is not None else pilot.fleet_goal
+        target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
         b = 1.0
         at_end = True
         followers = []
         for report in snap.reports.values():
             if report.role == "follower" and not report.arrived and snap.t - report.t <= c.report_timeout:
                 followers.append(report.n)
-        own_limit = v.max_rpm if v.max_rpm is not None else p.max_rpm
+        own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
         rpm_limit = formation.leader_rpm_limit(followers, own_limit, c.rpm_margin)
-        for pid in set(snap.reports) | set(snap.contacts):
-            modes[pid] = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)[0]
     else:
         target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
-        for pid in sorted(set(snap.reports) | set(snap.contacts)):
-            mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
-            modes[pid] = mode
-            if times is not None and track is not None:
-                peers.append(Peer(pid, times, track, p.length / 2.0 + c.peer_margin))
+    for pid in sorted(set(snap.reports) | set(snap.contacts)):
+        mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
+        modes[pid] = mode
+        # The paper's leader leaves internal collision avoidance to its followers; a hull
+        # whose agent is gone follows nobody, so the leader avoids it like any obstacle.
+        if snap.role == "leader" and pid in snap.live:
+            continue
+        radius = p.length / 2.0 + c.peer_margin
+        if times is not None and track is not None:
+            peers.append(Peer(pid, times, track, radius))
+        contact = snap.contacts.get(pid)
+        if mode == "stale" and contact is not None:
+            # A stale plan may be wrong (the peer may have stopped): its radar contact, at
+            # constant velocity, is avoided as well.
+            _, ctimes, ctrack = peer_view(None, contact, snap.t, c, pilot.interval)
+            peers.append(Peer(f"{pid}:contact", ctimes, ctrack, radius))  # type: ignore[arg-type]
 
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
     if arrived:
@@ -237,7 +251,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         plan = rollout(snap.state, np.array([[0.0, 0.0]]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
         decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), (0.0, 0.0, 0.0, 0.0), c.safety_range, 1, 0, False)
     else:
-        decision = decide(snap.state, memory.last_command, target, obstacles, peers, p, c, pilot.interval, rpm_limit)
+        last = memory.last_command if memory.last_command is not None else (float(snap.state[6]), float(snap.state[8]))
+        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit)
     out = Output(
         command=decision.command,
         plan=decision.plan,

@@ -19,6 +19,7 @@ from pathlib import Path
 from fleet import messages, rundir
 from fleet.bus import Bus, Inbox
 from fleet.params import Scenario
+from vessel_agent import formation
 from world_sim.world import World
 
 log = logging.getLogger(__name__)
@@ -55,6 +56,9 @@ class Simulator:
         self.meta = meta or {}
         self.agent_ids = [v.id for v in scenario.vessels]
         self.finished = False  # after the last tick, agents leaving is not news
+        self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
+        self.commands: dict[str, messages.Command] = {}
+        self.obstacle_reports: dict[int, messages.Obstacles] = {}
 
     def start(self) -> None:
         k = self.keys
@@ -88,7 +92,7 @@ class Simulator:
             self.obstacle_gen_alive = bool(msg)
         elif tag == "stats":
             self.stats[msg.name] = msg  # type: ignore[attr-defined]
-        elif tag == "event":
+        elif tag == "event" and msg.sender != NAME:  # type: ignore[attr-defined]
             self.world.events.append({"t": msg.t, "kind": msg.kind, **msg.data})  # type: ignore[attr-defined]
 
     def wait_for_nodes(self, commands: dict, obstacles: dict) -> None:
@@ -100,17 +104,57 @@ class Simulator:
                 raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
             self._take(self.inbox.get(0.1), commands, obstacles)
 
+    def emit(self, kind: str, **data: object) -> None:
+        """Record an event and tell the run (the launcher acts on process faults)."""
+        self.world.events.append({"t": self.world.t, "kind": kind, **data})
+        self.bus.publish(self.keys.events, messages.Event(NAME, self.world.t, kind, dict(data)))
+
+    def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
+        """Wait until an agent's liveliness is as wanted (a fault has taken effect)."""
+        deadline = time.monotonic() + timeout
+        while (vessel in self.alive) != up:
+            if time.monotonic() > deadline:
+                log.warning("world-sim: %s did not %s within %.0f s", vessel, "come back" if up else "go", timeout)
+                return False
+            self._take(self.inbox.get(0.05), self.commands, self.obstacle_reports)
+        return True
+
+    def apply_faults(self, t: float) -> None:
+        """Start and end the scenario's process faults at their simulation times.
+
+        The simulator holds the clock until the fault has taken effect (the agent's token
+        has gone, or come back), so a lockstep run with process faults repeats exactly.
+        """
+        for i, fault in enumerate(self.scenario.faults):
+            stage = self.fault_stage.get(i, 0)
+            if stage == 0 and t >= fault.at - 1e-9:
+                self.emit("fault", vessel=fault.vessel, fault=fault.kind, duration=fault.duration)
+                self.wait_token(fault.vessel, up=False, timeout=15.0)
+                self.fault_stage[i] = 1 if fault.kind in ("pause", "restart") else 2
+            elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
+                self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
+                self.wait_token(fault.vessel, up=True, timeout=60.0)
+                self.fault_stage[i] = 2
+
+    def elect(self, alive: tuple[str, ...]) -> None:
+        """Follow the agents' leader election; record a change."""
+        leader = formation.elect_leader(self.scenario.vessels, alive)
+        if leader is not None and leader != self.world.leader_id:
+            self.world.leader_id = leader
+            self.emit("leader_change", vessel=leader)
+
     def run(self, progress: Callable[[float, float], None] | None = None) -> dict:
         """Run the scenario to its end; write the run directory; return metrics."""
         self.start()
-        commands: dict[str, messages.Command] = {}
-        obstacles: dict[int, messages.Obstacles] = {}
+        commands, obstacles = self.commands, self.obstacle_reports
         self.wait_for_nodes(commands, obstacles)
         started = time.monotonic()
         world, run = self.world, self.scenario.run
         while True:
             k, t = world.k, world.t
+            self.apply_faults(t)
             waiting = tuple(sorted(self.alive))
+            self.elect(waiting)
             if self.realtime:
                 while time.monotonic() < started + t / self.realtime:
                     self._take(self.inbox.get(max(0.0, started + t / self.realtime - time.monotonic())), commands, obstacles)
@@ -172,14 +216,26 @@ class Simulator:
         nodes = [{"name": NAME, "pid": os.getpid(), "host": socket.gethostname()}]
         nodes += [{"name": s.name, "pid": s.pid, "host": s.host} for s in sorted(stats, key=lambda s: s.name)]
         rejected = sum(self.bus.rejected.values()) + sum(int(s.counters.get("rejected", 0)) for s in stats)
-        per_node = {s.name: s.counters for s in stats}
+        per_node = {s.name: {k: v for k, v in s.counters.items() if k != "links"} for s in stats}
+        links: dict[str, dict] = {}
+        for s in stats:
+            links |= s.counters.get("links", {})
+        delivered = sum(v["delivered"] for v in links.values())
+        comms = {
+            "sent": sum(v["sent"] for v in links.values()),
+            "delivered": delivered,
+            "dropped": sum(v["dropped"] for v in links.values()),
+            "rejected": rejected,
+            "latency_mean": round(sum(v["latency_mean"] * v["delivered"] for v in links.values()) / delivered, 6) if delivered else 0.0,
+            "links": dict(sorted(links.items())),
+        }
         result = rundir.summarise(
             self.scenario,
             self.world,
             self.timing,
             wall_time=wall,
             nodes=nodes,
-            comms={"rejected": rejected},
+            comms=comms,
             node_counters=per_node,
             meta=self.meta,
         )

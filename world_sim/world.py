@@ -100,7 +100,7 @@ class World:
                 continue
             pos = self.states[self.index(v.id)][:2]
             if v.id == self.leader_id:
-                end = np.asarray(v.goal)
+                end = np.asarray(self.scenario.leader.goal)
             elif lead.reached_at is not None:
                 end = self.desired(v.id)
             else:

@@ -11,8 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
-
 from fleet import messages
 from fleet import scenario as scenario_io
 from fleet.launcher import run_memory
