@@ -28,8 +28,11 @@
 #   FLEET_NODE_IMAGE / FLEET_VIZ_IMAGE image names (default fleet-node:local, fleet-viz:local)
 #   FLEET_VIZ_WEB_PORT=9090, FLEET_VIZ_GRPC_PORT=9876   host ports of the viewer (profile viz)
 #
-# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local, i.e. rerun-sdk in the
-# wheelhouse): docker-compose --profile viz up, then open http://localhost:9090.
+# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local: scripts/build-images --viz,
+# with rerun-sdk in the wheelhouse). A lockstep run is over in seconds, so watch a realtime
+# one:  FLEET_SIM_ARGS="--realtime 1" FLEET_AGENT_ARGS=--realtime docker-compose --profile viz up
+# then open http://localhost:9090 (from another machine: docs/deploy.md). The viewer keeps
+# serving FLEET_VIZ_LINGER=120 s after the run.
 #
 # The vessel services mirror the [[vessels]] of scenarios/paper-test-1.toml; another
 # scenario with other ids needs its own agent services.
@@ -109,7 +112,8 @@ services:
     depends_on: [world-sim]
     command: >-
       python -m fleet.viz --mode web --run ${FLEET_RUN:-paper-test-1}
-      --connect tcp/world-sim:7447 ${FLEET_VIZ_ARGS:-}
+      --connect tcp/world-sim:7447 --web-port 9090 --viewer-port 9876
+      --linger ${FLEET_VIZ_LINGER:-120} ${FLEET_VIZ_ARGS:-}
     networks: [fleet, viz-public]
     ports:
       - "${FLEET_VIZ_WEB_PORT:-9090}:9090"     # the Rerun web viewer (HTTP)

@@ -42,7 +42,7 @@ else:
 
 def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     if AVAILABLE:
-        return numba.njit(cache=True, nogil=True)(fn)
+        return numba.njit(cache=True)(fn)
     return fn
 
 

@@ -254,10 +254,16 @@ def run_zenoh(
     if not metrics_file.exists():
         raise RuntimeError(f"world-sim wrote no metrics; see {out_dir / 'logs'}")
     result = json.loads(metrics_file.read_text())
-    reported = {n["name"]: n for n in result.get("nodes", [])}
+    # Every process that took part, as the launcher started it; the host as the node said.
+    reported = {n["pid"]: n for n in result.get("nodes", [])}
     host = socket.gethostname()
     result["nodes"] = [
-        reported.get(ch.name, {"name": ch.name, "pid": ch.proc.pid if ch.proc else None, "host": host}) | {"exit": ch.proc.returncode if ch.proc else None}
+        {
+            "name": ch.name,
+            "pid": ch.proc.pid if ch.proc else None,
+            "host": reported.get(ch.proc.pid if ch.proc else None, {}).get("host", host),
+            "exit": ch.proc.returncode if ch.proc else None,
+        }
         for ch in children
     ]
     result["wall_time_total"] = round(time.monotonic() - started, 3)

@@ -64,6 +64,7 @@ PLAN_COLOR = (0, 170, 0)
 STATIC_OBSTACLE_COLOR = (90, 90, 90)
 DYNAMIC_OBSTACLE_COLOR = (0, 185, 200)
 GOAL_COLOR = (0, 120, 0)
+AREA_COLOR = (128, 128, 128)  # visible on the viewer's light and dark themes
 PEER_MODES = {"fresh": 0, "stale": 1, "contact": 2, "none": 3}
 COLUMN_TICKS = 10  # time series go out in columns: every 10 ticks ...
 COLUMN_WALL = 0.25  # ... or every 0.25 s of wall time, whichever comes first
@@ -203,6 +204,8 @@ class Visualiser:
         self.tasks_started: set[int] = set()
         self.stats: dict[str, dict[str, Any]] = {}
         self.sim_seen = False
+        self.last_tick = 0.0
+        self.lost: list[tuple[float, str]] = []  # agents whose token dropped: (t, vessel)
         self.done = False
         self.counts: dict[str, int] = {}
 
@@ -307,7 +310,11 @@ class Visualiser:
         (x0, x1), (y0, y1) = self.scenario.area
         pad = 0.04 * max(x1 - x0, y1 - y0)
         bounds = rrb.VisualBounds2D(x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad])  # map/world flips y
-        series = [rrb.TimeSeriesView(origin=f"/series/{name}", name=title) for name, title in SERIES]
+        # The vessels' colours are the same in every plot: one legend (on V) is enough.
+        series = [
+            rrb.TimeSeriesView(origin=f"/series/{name}", name=title, plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom, visible=name == "V"))
+            for name, title in SERIES
+        ]
         comms = rrb.Vertical(
             rrb.TimeSeriesView(origin="/comms/staleness", name="Newest report's age (s)"),
             rrb.TimeSeriesView(origin="/comms/mode", name="Peer mode: 0 fresh, 1 stale, 2 contact, 3 none"),
@@ -323,6 +330,7 @@ class Visualiser:
                 comms,
                 column_shares=[5, 4, 2],
             ),
+            rrb.TimePanel(timeline=TIMELINE, play_state="following", state="collapsed"),
             collapse_panels=True,
         )
 
@@ -339,7 +347,7 @@ class Visualiser:
         ui = rr.Radius.ui_points
         rec.log("map/world", rr.Transform3D(mat3x3=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), static=True)
         (x0, x1), (y0, y1) = self.scenario.area
-        rec.log("map/world/area", rr.LineStrips2D([[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[(0, 0, 0)], radii=ui(1.0)), static=True)
+        rec.log("map/world/area", rr.LineStrips2D([[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[AREA_COLOR], radii=ui(1.0)), static=True)
         for v in self.scenario.vessels:
             color = self.colors[v.id]
             base = f"map/world/vessels/{entity_name(v.id)}"
@@ -465,7 +473,7 @@ class Visualiser:
         if tag == "sim":
             if msg:
                 self.sim_seen = True
-            elif self.sim_seen:
+            elif self.sim_seen and not self.done:
                 self.event_text(None, "the simulator is gone", "WARN")
                 self.done = True
             return
@@ -489,6 +497,11 @@ class Visualiser:
         """Staleness of every vessel's newest report; formation changes that start now."""
         if self.rec is None:
             return
+        self.last_tick = tick.t
+        if not tick.done:
+            for t, vessel in self.lost:
+                self.event_text(t, f"agent {vessel} lost (its liveliness token dropped)", "WARN")
+        self.lost.clear()
         for peer, t in self.last_report.items():
             self.scalar(f"comms/staleness/{entity_name(peer)}", tick.t, tick.t - t)
         for i, task in enumerate(self.scenario.tasks):
@@ -596,8 +609,10 @@ class Visualiser:
     def on_agent(self, item: tuple[str, bool]) -> None:
         """An agent's liveliness token came or went."""
         vessel, alive = item
-        if not alive:
-            self.event_text(None, f"agent {vessel} lost (liveliness token dropped)", "WARN")
+        if not alive and not self.done:
+            # Held until the next tick: at the end every agent leaves, which is not news, and
+            # its token may drop before the last tick reaches this node.
+            self.lost.append((self.last_tick, vessel))
 
     # --- per tick ------------------------------------------------------------------------
 

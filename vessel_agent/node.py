@@ -33,6 +33,7 @@ from fleet.params import Scenario
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
+SIM_GRACE = 5.0  # s without the simulator's token before an agent gives up
 
 
 def report_of(msg: messages.Report) -> pilot.PeerReport:
@@ -62,6 +63,7 @@ class Agent:
         self.last_alive: tuple[str, ...] = ()
         self.paused = False
         self.leader: str | None = None
+        self.sim_lost_at: float | None = None
 
     def start(self) -> None:
         k = self.keys
@@ -94,6 +96,9 @@ class Agent:
                     break
             elif time.monotonic() - last_seen > idle_timeout:
                 log.warning("%s: nothing heard for %.0f s, stopping", self.id, idle_timeout)
+                break
+            if self.sim_lost_at is not None and time.monotonic() - self.sim_lost_at > SIM_GRACE:
+                log.warning("%s: the simulator is gone, stopping", self.id)
                 break
             if self.paused:
                 continue
@@ -130,8 +135,10 @@ class Agent:
         elif tag == "peer":
             peer, up = msg  # type: ignore[misc]
             (self.alive_peers.add if up else self.alive_peers.discard)(peer)
-        elif tag == "sim" and not msg:
-            return False
+        elif tag == "sim":
+            # A node that was frozen sees every token vanish when it thaws, the simulator's
+            # too, until its links are back: only a simulator gone for a while ends the agent.
+            self.sim_lost_at = None if msg else time.monotonic()
         return True
 
     def control(self, what: str) -> bool:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import socket
+import time
 
 from fleet import messages
 from fleet.bus import Bus, Inbox
@@ -11,6 +12,7 @@ from fleet.params import Scenario
 from world_sim import obstacles
 
 NAME = "obstacle-gen"
+SIM_GRACE = 5.0  # s without the simulator's token before giving up
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0) -> None:
@@ -22,14 +24,20 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     bus.watch(keys.alive("world-sim", "*"), lambda key, alive: inbox.put("sim", alive))
     bus.token(keys.alive("obstacle-gen", NAME))
     sent = 0
+    sim_lost_at: float | None = None
+    last_seen = time.monotonic()
     while True:
-        item = inbox.get(idle_timeout)
+        item = inbox.get(0.2)
+        if sim_lost_at is not None and time.monotonic() - sim_lost_at > SIM_GRACE:
+            break  # the simulator is gone (a thawed node sees it vanish briefly: wait a little)
         if item is None:
-            break
+            if time.monotonic() - last_seen > idle_timeout:
+                break
+            continue
+        last_seen = time.monotonic()
         tag, msg = item
         if tag == "sim":
-            if not msg:
-                break
+            sim_lost_at = None if msg else time.monotonic()
             continue
         if msg.done:
             break

@@ -24,6 +24,7 @@ from world_sim.world import World
 
 log = logging.getLogger(__name__)
 NAME = "world-sim"
+RESEND = 0.5  # s of wall time before a late agent gets its tick again
 
 
 class StartupError(RuntimeError):
@@ -58,6 +59,7 @@ class Simulator:
         self.finished = False  # after the last tick, agents leaving is not news
         self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
         self.commands: dict[str, messages.Command] = {}
+        self.rejoining: set[str] = set()  # agents back from a fault, owed an answer this tick
         self.obstacle_reports: dict[int, messages.Obstacles] = {}
 
     def start(self) -> None:
@@ -133,7 +135,8 @@ class Simulator:
                 self.fault_stage[i] = 1 if fault.kind in ("pause", "restart") else 2
             elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
                 self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
-                self.wait_token(fault.vessel, up=True, timeout=60.0)
+                if self.wait_token(fault.vessel, up=True, timeout=60.0):
+                    self.rejoining.add(fault.vessel)
                 self.fault_stage[i] = 2
 
     def elect(self, alive: tuple[str, ...]) -> None:
@@ -158,11 +161,8 @@ class Simulator:
             if self.realtime:
                 while time.monotonic() < started + t / self.realtime:
                     self._take(self.inbox.get(max(0.0, started + t / self.realtime - time.monotonic())), commands, obstacles)
-            self.bus.publish(self.keys.clock, messages.Tick(NAME, k, t, waiting))
-            for vessel in self.agent_ids:
-                ids, rows = world.contacts(vessel)
-                self.bus.publish(self.keys.state(vessel), messages.State(NAME, k, t, vessel, world.states[world.index(vessel)], tuple(ids), rows))
-            tick_cmds = self.collect(k, t, commands, obstacles, started)
+            self.publish_tick(k, t, waiting)
+            tick_cmds = self.collect(k, t, waiting, commands, obstacles, started)
             obs = obstacles.pop(k)
             for old in [j for j in obstacles if j < k]:
                 del obstacles[old]
@@ -183,18 +183,39 @@ class Simulator:
         self.collect_stats()
         return self.finish(wall)
 
-    def collect(self, k: int, t: float, commands: dict, obstacles: dict, started: float) -> dict[str, messages.Command]:
-        """The commands of tick k: every live agent's (lockstep) or what came by the deadline."""
+    def publish_tick(self, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
+        """The tick and every vessel's state (or only some vessels', when resending)."""
+        world = self.world
+        self.bus.publish(self.keys.clock, messages.Tick(NAME, k, t, waiting))
+        for vessel in self.agent_ids:
+            if only is None or vessel in only:
+                ids, rows = world.contacts(vessel)
+                self.bus.publish(self.keys.state(vessel), messages.State(NAME, k, t, vessel, world.states[world.index(vessel)], tuple(ids), rows))
+
+    def collect(self, k: int, t: float, waiting: tuple[str, ...], commands: dict, obstacles: dict, started: float) -> dict[str, messages.Command]:
+        """The commands of tick k: every live agent's (lockstep) or what came by the deadline.
+
+        In lockstep, an agent that has not answered for `RESEND` s gets the tick again (a
+        node that has just thawed may have missed it while its links came back), and one
+        that has just rejoined is waited for even if its token flickers meanwhile.
+        """
         if self.realtime:
             deadline = started + (t + self.scenario.run.control_interval) / self.realtime
         else:
             deadline = time.monotonic() + self.step_timeout
+        resend_at = time.monotonic() + RESEND
         while True:
             fresh = {v: c for v, c in commands.items() if c.k == k}
-            if not self.realtime and k in obstacles and all(v in fresh for v in self.alive):
+            owed = (self.alive | self.rejoining) - set(fresh)
+            if not self.realtime and k in obstacles and not owed:
+                self.rejoining.clear()
                 return fresh
+            if not self.realtime and time.monotonic() >= resend_at:
+                self.publish_tick(k, t, waiting, only=owed)
+                resend_at = time.monotonic() + RESEND
             if time.monotonic() >= deadline:
-                late = sorted(v for v in self.alive if v not in fresh)
+                late = sorted(v for v in self.alive | self.rejoining if v not in fresh)
+                self.rejoining.clear()
                 if late and not self.realtime:
                     log.warning("world-sim: tick %d: no command from %s in %.0f s; not waiting for them again", k, late, self.step_timeout)
                     self.alive -= set(late)

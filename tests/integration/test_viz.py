@@ -329,3 +329,38 @@ def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
     keep = os.environ.get("FLEET_VIZ_SCREENSHOT")
     if keep:
         shutil.copy(shot, keep)
+
+
+# --- the native viewer on a virtual display ---------------------------------------------------
+
+XVFB = shutil.which("Xvfb")
+
+
+@pytest.mark.skipif(XVFB is None, reason="Xvfb is not installed: the native viewer needs a display (apt-get install -y xvfb mesa-vulkan-drivers)")
+def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
+    display = next(n for n in range(90, 140) if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"))
+    xvfb = subprocess.Popen([str(XVFB), f":{display}", "-screen", "0", "1600x1000x24"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    viewer_pid = None
+    try:
+        deadline = time.monotonic() + 10
+        while not os.path.exists(f"/tmp/.X11-unix/X{display}") and time.monotonic() < deadline:
+            time.sleep(0.1)
+        monkeypatch.setenv("DISPLAY", f":{display}")
+        monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+        port = viz.free_port()
+        _, thread = run_with_viz(short("paper-test-1", 20.0), tmp_path, "spawn", viewer_port=port)
+        assert not thread.is_alive()
+        err = capfd.readouterr().err
+        started = [ln for ln in err.splitlines() if "Rerun viewer started, pid" in ln]
+        if not started:
+            pytest.fail(f"the viewer did not start: {err.strip().splitlines()[-1:]} (see {tmp_path / 'logs' / 'rerun-viewer.log'})")
+        viewer_pid = int(started[0].split("pid", 1)[1].split(",")[0])
+        cmdline = Path(f"/proc/{viewer_pid}/cmdline").read_bytes().split(b"\0")
+        assert Path(cmdline[0].decode()).resolve() == viz.viewer_binary().resolve(), "not the viewer binary itself"
+        assert viz.port_open(port), "the viewer should stay open after the run"
+        assert (tmp_path / viz.RECORDING).stat().st_size > 0
+    finally:
+        if viewer_pid is not None:
+            os.kill(viewer_pid, 15)
+        xvfb.terminate()
+        xvfb.wait(timeout=10)

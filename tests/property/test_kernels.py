@@ -29,10 +29,11 @@ def require_numba() -> None:
 
 
 @contextmanager
-def numpy_only() -> Iterator[None]:
-    """Run the callers' numpy reference path (hypothesis forbids function-scoped fixtures)."""
+def backend(compiled: bool) -> Iterator[None]:
+    """Make the callers take the kernels or the numpy reference (hypothesis forbids the
+    function-scoped monkeypatch fixture)."""
     saved = kernels.AVAILABLE
-    kernels.AVAILABLE = False
+    kernels.AVAILABLE = compiled
     try:
         yield
     finally:
@@ -80,7 +81,7 @@ def test_numba_rollout_equals_numpy(x0: np.ndarray, cmds: np.ndarray, p: VesselM
     require_numba()
     duration, step = when
     fast = model.rollout(x0, cmds, p, duration, step)
-    with numpy_only():
+    with backend(compiled=False):
         reference = model.rollout(x0, cmds, p, duration, step)
     assert fast.shape == reference.shape == (len(cmds), max(1, round(duration / step)) + 1, 9)
     np.testing.assert_allclose(fast, reference, rtol=0.0, atol=1e-9)
@@ -105,7 +106,7 @@ def test_numba_safety_equals_numpy(scene: tuple[np.ndarray, np.ndarray, np.ndarr
     require_numba()
     traj, tracks, radii = scene
     fast = cost.safety(traj, tracks, radii, d_r, own)
-    with numpy_only():
+    with backend(compiled=False):
         reference = cost.safety(traj, tracks, radii, d_r, own)
     np.testing.assert_allclose(fast, reference, rtol=0.0, atol=1e-9)
 
@@ -130,13 +131,9 @@ def test_numba_safety_propagates_nan_like_numpy() -> None:
 def test_batched_rollout_equals_single_candidates(compiled: bool, x0: np.ndarray, cmds: np.ndarray, step: float) -> None:
     if compiled:
         require_numba()
-    saved = kernels.AVAILABLE
-    kernels.AVAILABLE = compiled
-    try:
+    with backend(compiled):
         batch = model.rollout(x0, cmds, P, 15.0, step)
         singles = np.stack([model.rollout(x0, cmd, P, 15.0, step)[0] for cmd in cmds])
-    finally:
-        kernels.AVAILABLE = saved
     np.testing.assert_allclose(batch, singles, rtol=0.0, atol=1e-12)
 
 

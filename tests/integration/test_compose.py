@@ -1,0 +1,118 @@
+"""Paper Test one in containers: `docker compose` through scripts/compose-check.
+
+Select with `-m docker`. Needs a Docker engine (`docker info`), the wheelhouse
+(scripts/build-wheelhouse) and a base image (fleet-base:local from scripts/build-base-image,
+or FLEET_BASE=python:3.11-slim). Without them these tests skip, unless FLEET_REQUIRE_DOCKER=1,
+which turns every skip into a failure (CI on a machine that must run them).
+Each test stays under about 5 minutes; the images are built once per module.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPTS = ROOT / "scripts"
+REQUIRE = os.environ.get("FLEET_REQUIRE_DOCKER") == "1"
+
+pytestmark = pytest.mark.docker
+
+
+def _skip_or_fail(reason: str) -> None:
+    if REQUIRE:
+        pytest.fail(f"FLEET_REQUIRE_DOCKER=1 but {reason}")
+    pytest.skip(reason)
+
+
+def _engine_answers() -> bool:
+    if shutil.which("docker") is None:
+        return False
+    try:
+        return subprocess.run(["docker", "info"], capture_output=True, timeout=30).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def _compose_installed() -> bool:
+    try:
+        if subprocess.run(["docker", "compose", "version"], capture_output=True, timeout=30).returncode == 0:
+            return True
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    return shutil.which("docker-compose") is not None
+
+
+@pytest.fixture(scope="module")
+def images() -> None:
+    """fleet-node:local built from this tree (offline), once for the module."""
+    if not _engine_answers():
+        _skip_or_fail("no Docker engine answers (docker info)")
+    if not _compose_installed():
+        _skip_or_fail("neither `docker compose` nor docker-compose is installed")
+    if not (ROOT / "wheelhouse" / "requirements-node.txt").is_file():
+        _skip_or_fail("no wheelhouse: run scripts/build-wheelhouse")
+    base = os.environ.get("FLEET_BASE", "fleet-base:local")
+    if base == "fleet-base:local" and subprocess.run(["docker", "image", "inspect", base], capture_output=True).returncode != 0:
+        _skip_or_fail("no image fleet-base:local: run scripts/build-base-image (or set FLEET_BASE)")
+    proc = subprocess.run([str(SCRIPTS / "build-images")], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, f"build-images failed:\n{proc.stdout}\n{proc.stderr}"
+
+
+def compose_check(*args: str, timeout: float = 330) -> tuple[str, dict]:
+    """Run scripts/compose-check; return its summary line and the run's metrics.json."""
+    proc = subprocess.run(
+        [str(SCRIPTS / "compose-check"), "--no-build", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+    lines = proc.stdout.strip().splitlines()
+    summary = lines[-1] if lines else ""
+    assert proc.returncode == 0 and summary.startswith("compose-check: OK"), (
+        f"compose-check {' '.join(args)} exited {proc.returncode}: {summary}\n--- stderr ---\n{proc.stderr[-4000:]}"
+    )
+    match = re.search(r"run dir (\S+);", summary)
+    assert match, summary
+    metrics = json.loads((ROOT / match.group(1) / "metrics.json").read_text())
+    return summary, metrics
+
+
+def test_compose_runs_paper_test_one(images: None) -> None:
+    """docker compose up runs Test one to completion, one container per node, then down."""
+    summary, m = compose_check()
+    assert m["completed"] is True
+    assert m["collisions"] == []
+    assert all(v["reached_goal"] for v in m["vessels"].values()), {k: v["reached_goal"] for k, v in m["vessels"].items()}
+    names = sorted(n["name"] for n in m["nodes"])
+    assert names == sorted(["world-sim", "obstacle-gen", "vessel-agent:leader", "vessel-agent:follower1", "vessel-agent:follower2"])
+    hosts = [n["host"] for n in m["nodes"]]
+    assert len(set(hosts)) == len(hosts) == 5, hosts
+    # No agent went missing before the end (the agents leave on the "done" tick, at sim_time).
+    assert not [e for e in m["events"] if e["kind"] == "agent_lost" and e["t"] < m["sim_time"]], m["events"]
+
+
+def test_follower_cut_off_for_30_s(images: None) -> None:
+    """follower1's container loses the network for 30 s mid-run: the run still completes,
+    nobody collides, and the simulator records the loss.
+
+    Realtime x4 so that 30 s of wall clock is mid-run (a lockstep run takes seconds). The
+    cut lasts far longer than the 1 s Zenoh lease: the simulator drops follower1 from its
+    barrier (an `agent_lost` event), the other agents fall back to seeing it as a radar
+    contact (their `peer_contact` counters), its vessel winds its thruster down after the
+    command timeout, and its agent, seeing the simulator's token gone, leaves.
+    """
+    summary, m = compose_check(
+        "--realtime", "4", "--cut", "follower1@20+30", "--expect-lost", "follower1", "--allow-unreached", "follower1"
+    )
+    assert m["completed"] is True
+    assert m["collisions"] == []
+    lost = [e for e in m["events"] if e["kind"] == "agent_lost" and e["vessel"] == "follower1" and e["t"] < m["sim_time"]]
+    assert lost, m["events"]
+    assert m["vessels"]["leader"]["reached_goal"], "the leader must still reach its goal"
+    counters = m["node_counters"]
+    # Without the cut every agent sees its peers as contacts for only a tick or two.
+    assert counters["vessel-agent:leader"].get("peer_contact", 0) > 10, counters

@@ -1,0 +1,58 @@
+"""Faults over Zenoh with real processes and signals: same outcomes, same bytes as in memory."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fleet import scenario as scenario_io
+from fleet.launcher import run_memory
+
+ROOT = Path(__file__).resolve().parents[2]
+TEST_ONE = ROOT / "scenarios" / "paper-test-1.toml"
+FLEET = Path(sys.executable).parent / "fleet"
+
+
+def run_zenoh(out: Path, *overrides: str) -> dict:
+    args = [str(FLEET), "run", str(TEST_ONE), "--out", str(out)]
+    for o in overrides:
+        args += ["--set", o]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ("comms.loss=0.3", "comms.latency=0.5"),
+        ('faults=[{vessel="follower1", kind="pause", at=80.0, duration=20.0}]',),
+        ('faults=[{vessel="follower2", kind="restart", at=60.0, duration=15.0}]',),
+    ],
+    ids=["loss-latency", "sigstop", "restart"],
+)
+def test_faults_over_zenoh_match_memory(tmp_path, overrides):
+    result = run_zenoh(tmp_path / "zenoh", *overrides)
+    assert result["collisions"] == []
+    assert all(v["reached_goal"] for v in result["vessels"].values())
+    run_memory(scenario_io.load(TEST_ONE, overrides), tmp_path / "memory")
+    assert (tmp_path / "zenoh" / "timeseries.csv").read_bytes() == (tmp_path / "memory" / "timeseries.csv").read_bytes()
+
+
+def test_restart_starts_a_new_process(tmp_path):
+    result = run_zenoh(tmp_path / "z", 'faults=[{vessel="follower2", kind="restart", at=60.0, duration=15.0}]')
+    agents = [n for n in result["nodes"] if n["name"].startswith("vessel-agent:follower2")]
+    assert len(agents) == 2 and agents[0]["pid"] != agents[1]["pid"]
+    assert agents[0]["exit"] == -9
+
+
+def test_leader_killed_over_zenoh(tmp_path):
+    result = run_zenoh(tmp_path / "z", 'faults=[{vessel="leader", kind="kill", at=100.0}]')
+    assert result["collisions"] == []
+    change = [e for e in result["events"] if e["kind"] == "leader_change"]
+    assert change[0]["vessel"] == "follower1" and change[0]["t"] - 100.0 <= 3.0
+    assert result["vessels"]["follower1"]["reached_goal"] and result["vessels"]["follower2"]["reached_goal"]
