@@ -108,7 +108,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.bus == "memory":
             from fleet.launcher import run_memory
 
-            result = run_memory(sc, out, progress)
+            result = run_memory(sc, out, progress, viz=args.viz)
         else:
             from fleet.launcher import run_zenoh
 
@@ -143,6 +143,21 @@ def cmd_router(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    try:
+        from fleet.report import ReportError, report
+
+        path = report(Path(args.dir))
+    except ImportError as exc:
+        print(f"fleet: fleet report needs matplotlib ({exc.name}): pip install -e '.[report]'", file=sys.stderr)
+        return EXIT_FAILURE
+    except ReportError as exc:
+        print(f"fleet: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{path} (figures in {path.parent / 'figures'})")
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -161,6 +176,10 @@ def parser() -> argparse.ArgumentParser:
     check.add_argument("scenario")
     check.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     check.set_defaults(func=cmd_check)
+
+    rep = sub.add_parser("report", help="tables and figures from a finished run")
+    rep.add_argument("dir", metavar="DIR")
+    rep.set_defaults(func=cmd_report)
 
     router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")

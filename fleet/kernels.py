@@ -49,15 +49,13 @@ def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
 @_jit
 def rollout(
     x0: np.ndarray,
-    cmds: np.ndarray,
-    gear: np.ndarray,
+    n_t: np.ndarray,
+    dr_t: np.ndarray,
+    drd_t: np.ndarray,
     h: float,
     thrust_coef: float,
     diameter4: float,
     k_t: float,
-    rpm_rate: float,
-    steering_gain: float,
-    max_delta: float,
     mass: np.ndarray,
     yaw_sign: float,
     half_length: float,
@@ -67,8 +65,8 @@ def rollout(
 ) -> np.ndarray:
     """`fleet.model.rollout` in one compiled pass over time (eq. 1-3).
 
-    x0: (9,); cmds: (K, 2) of (delta rad, n r/min); gear: (2S+1, 2, 2) steering-gear
-    transitions at every half step (`fleet.model.gear_transition`); h: step, s;
+    x0: (9,); n_t, dr_t, drd_t: (K, 2S+1) thruster speed, gear angle and gear rate at
+    every half step (`fleet.model.actuators`); h: step, s;
     thrust_coef = (1 - t) rho; diameter4 = D^4; mass: (3,) m11, m22, m33;
     half_length = L / 2; coriolis, damping, e_half: (3,) as in `fleet.model`
     -> (K, S+1, 9).
@@ -78,8 +76,8 @@ def rollout(
     the result: the forces of one step, the Lawson RK4 and the pose quadrature of that
     step are done before the next, with the candidates in the inner loops.
     """
-    k_count = cmds.shape[0]
-    s_count = (gear.shape[0] - 1) // 2
+    k_count = n_t.shape[0]
+    s_count = (n_t.shape[1] - 1) // 2
     out = np.empty((k_count, s_count + 1, 9))
     c0, c1, c2 = coriolis[0], coriolis[1], coriolis[2]
     d0, d1, d2 = damping[0], damping[1], damping[2]
@@ -88,7 +86,7 @@ def rollout(
     he0, he1, he2 = h * eh0, h * eh1, h * eh2
     te0, te1, te2 = 2.0 * eh0, 2.0 * eh1, 2.0 * eh2
     h2, h6, h8, h24 = h / 2.0, h / 6.0, h / 8.0, h / 24.0
-    args = (x0, cmds, gear, h2, thrust_coef, diameter4, k_t, rpm_rate, steering_gain, max_delta, mass)
+    args = (n_t, dr_t, drd_t, thrust_coef, diameter4, k_t, mass)
     f_start = np.empty((3, k_count))  # thrust terms per unit mass at t, t + h/2, t + h
     f_mid = np.empty((3, k_count))
     f_end = np.empty((3, k_count))
@@ -191,39 +189,28 @@ def rollout(
 @_jit
 def _force_row(
     j: int,
-    x0: np.ndarray,
-    cmds: np.ndarray,
-    gear: np.ndarray,
-    h2: float,
+    n_t: np.ndarray,
+    dr_t: np.ndarray,
+    drd_t: np.ndarray,
     thrust_coef: float,
     diameter4: float,
     k_t: float,
-    rpm_rate: float,
-    steering_gain: float,
-    max_delta: float,
     mass: np.ndarray,
     yaw_sign: float,
     half_length: float,
     force: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Thruster speed, gear angle and the thrust terms per unit mass at t = j h/2, into
-    force (3, K); at a step boundary (j even) the actuator columns of `out` as well."""
-    t = j * h2
-    lo = -rpm_rate * t
-    hi = rpm_rate * t
-    n0, dr0, drd0 = x0[8], x0[6], x0[7]
-    e00, e01, e10, e11 = gear[j, 0, 0], gear[j, 0, 1], gear[j, 1, 0], gear[j, 1, 1]
+    """The thrust terms per unit mass at half step j, into force (3, K); at a step
+    boundary (j even) the actuator columns of `out` as well."""
     boundary = j % 2 == 0
     s = j // 2
     last_angle = np.nan
     cos_dr = 0.0
     sin_dr = 0.0
-    for k in range(cmds.shape[0]):
-        n = n0 + min(max(cmds[k, 1] - n0, lo), hi)
-        target = steering_gain * cmds[k, 0]
-        err0 = dr0 - target
-        angle = min(max(target + e00 * err0 + e01 * drd0, -max_delta), max_delta)
+    for k in range(n_t.shape[0]):
+        n = n_t[k, j]
+        angle = dr_t[k, j]
         # Candidates are grouped by steering command, and share its angle: reuse the trig.
         if angle != last_angle:
             cos_dr = math.cos(angle)
@@ -237,7 +224,7 @@ def _force_row(
         force[2, k] = yaw_sign * side * half_length / mass[2]
         if boundary:
             out[k, s, 6] = angle
-            out[k, s, 7] = e10 * err0 + e11 * drd0
+            out[k, s, 7] = drd_t[k, j]
             out[k, s, 8] = n
 
 

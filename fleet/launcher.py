@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 Progress = Callable[[float, float], None]
 
 
-def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None) -> dict:
+def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None, viz: str = "none") -> dict:
     """Run every node of a scenario in this process over the in-memory bus; return metrics.
 
     Each node is a thread with its own bus handle. Process faults are played on the agents'
@@ -73,6 +73,11 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         else:
             agents[vessel].inbox.put("control", {"kill": "kill", "restart": "kill"}.get(what, what))
 
+    viz_thread = None
+    if viz != "none":
+        from fleet import viz as viz_node
+
+        viz_thread = viz_node.start_memory(hub, scenario, name, viz, out_dir)  # waits for its token; never raises
     control = MemoryBus(hub, "launcher")
     control.subscribe(messages.Keys(name).events, messages.Event, on_event)
     gen_bus = MemoryBus(hub, obstacle_node.NAME)
@@ -88,6 +93,8 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         control.close()
     for th in threads:
         th.join(timeout=5.0)
+    if viz_thread is not None:
+        viz_thread.join(timeout=30.0)  # let it drain and write the recording's footer
     if failures:
         raise RuntimeError(f"a node failed: {failures[0]!r}")
     # One OS process ran every node: metrics list it once.
@@ -118,6 +125,7 @@ class Child:
     argv: list[str]
     proc: subprocess.Popen | None = None
     critical: bool = False  # the run cannot go on without it
+    optional: bool = False  # a viewer: its exit never fails the run
     log: list[str] = field(default_factory=list)
 
     def start(self, env: dict[str, str], log_dir: Path) -> None:
@@ -207,6 +215,17 @@ def run_zenoh(
         args = ["--id", v.id, *common] + (["--realtime"] if realtime else [])
         children.append(Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *args)))
     children += extra_children or []
+    viz_child = None
+    if viz != "none":
+        from fleet import viz as viz_node
+
+        viz_args = ["--mode", viz, "--out", str(out_dir), *common]
+        if viz == "web":
+            grpc_port, web_port = viz_node.free_port(), viz_node.free_port()
+            viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
+            print(f"fleet: web viewer at {viz_node.web_url(web_port, grpc_port)}", file=sys.stderr)
+        viz_child = Child(viz_node.NAME, node_argv("fleet.viz", *viz_args), optional=True)
+        children.append(viz_child)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     started = time.monotonic()
@@ -225,7 +244,12 @@ def run_zenoh(
             sim = children[0]
             wanted = {keys.alive("world-sim", sim_node.NAME), keys.alive("obstacle-gen", obstacle_node.NAME)}
             wanted |= {keys.alive("agent", v.id) for v in scenario.vessels}
+            viz_key = keys.alive("viz", "viz")
+            if viz_child is not None:
+                wanted.add(viz_key)
             while not wanted <= alive:
+                if viz_child is not None and viz_child.proc is not None and viz_child.proc.poll() is not None:
+                    wanted.discard(viz_key)  # a viewer that could not start never holds up the run
                 _check_children(children, during_startup=True)
                 if time.monotonic() - started > startup_timeout:
                     missing = sorted(k.rsplit("/", 1)[-1] for k in wanted - alive)
@@ -240,6 +264,11 @@ def run_zenoh(
                 time.sleep(0.05)
             if sim.proc is not None and sim.proc.returncode != 0:
                 raise RuntimeError(f"world-sim exited with status {sim.proc.returncode}; see {out_dir / 'logs'}")
+            if viz_child is not None and viz_child.proc is not None:
+                try:
+                    viz_child.proc.wait(timeout=30)  # it drains the last ticks and writes the footer
+                except subprocess.TimeoutExpired:
+                    pass
             # The run is over: the other nodes leave on their own once they hear it.
             deadline = time.monotonic() + STOP_GRACE
             for ch in children:
@@ -296,7 +325,7 @@ def _play_fault(event: object, children: list[Child], agent_args: dict[str, list
 def _check_children(children: list[Child], during_startup: bool) -> None:
     """Raise if a child crashed: any exit of a critical node, a non-zero exit of an agent."""
     for ch in children:
-        if ch.proc is None:
+        if ch.proc is None or ch.optional:
             continue
         code = ch.proc.poll()
         if code is None:

@@ -99,7 +99,62 @@ def steering_angle(
     return np.clip(angle, -p.max_delta, p.max_delta), rate
 
 
-def rollout(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, step: float) -> np.ndarray:
+def steering_ramp(
+    dr0: float, drd0: float, delta_from: float, delta_cmd: np.ndarray, t: np.ndarray, interval: float, p: VesselModel
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gear angle and rate at times t when each candidate keeps steering at its own rate.
+
+    A candidate's first command delta_cmd lies within one interval's rate limit of the last
+    command delta_from (eq. 5); here it keeps changing by the same amount every `interval`
+    (clipped to +-max_delta), so that a candidate stands for a turn that keeps tightening
+    or easing, not one frozen at its first setting. The gear follows the piecewise-constant
+    command exactly, interval by interval. delta_cmd: (K,); t: (J,) -> two (K, J) arrays.
+    """
+    step = delta_cmd - delta_from
+    index = np.floor(t / interval + 1e-9).astype(int)  # which interval each time is in
+    local = t - index * interval
+    e_local = gear_transition(local, p)  # (J, 2, 2)
+    e_full = gear_transition(np.array([interval]), p)[0]
+    count = int(index.max()) + 1
+    angle = np.empty((len(delta_cmd), len(t)))
+    rate = np.empty_like(angle)
+    err = np.full(len(delta_cmd), dr0, dtype=float)
+    drd = np.full(len(delta_cmd), drd0, dtype=float)
+    for i in range(count):
+        target = p.steering_gain * np.clip(delta_from + step * (i + 1), -p.max_delta, p.max_delta)
+        err = err - target  # the gear's error form at the interval's start
+        cols = index == i
+        angle[:, cols] = target[:, None] + e_local[None, cols, 0, 0] * err[:, None] + e_local[None, cols, 0, 1] * drd[:, None]
+        rate[:, cols] = e_local[None, cols, 1, 0] * err[:, None] + e_local[None, cols, 1, 1] * drd[:, None]
+        err, drd = target + e_full[0, 0] * err + e_full[0, 1] * drd, e_full[1, 0] * err + e_full[1, 1] * drd
+    return np.clip(angle, -p.max_delta, p.max_delta), rate
+
+
+def actuators(
+    x0: np.ndarray, cmds: np.ndarray, p: VesselModel, t: np.ndarray, ramp_from: float | None, interval: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Thruster speed, gear angle and gear rate of every candidate at times t: three (K, J).
+
+    The thruster slews to its command and holds it; the steering command is held
+    (`ramp_from` None) or keeps its rate (`steering_ramp`, from the last command).
+    """
+    n_t = thruster_speed(np.full(len(cmds), x0[N]), cmds[:, 1], t, p)
+    if ramp_from is None:
+        dr_t, drd_t = steering_angle(x0[DR], x0[DRD], cmds[:, 0], t, p)
+    else:
+        dr_t, drd_t = steering_ramp(x0[DR], x0[DRD], ramp_from, cmds[:, 0], t, interval, p)
+    return n_t, dr_t, drd_t
+
+
+def rollout(
+    x0: np.ndarray,
+    cmds: np.ndarray,
+    p: VesselModel,
+    duration: float,
+    step: float,
+    ramp_from: float | None = None,
+    interval: float = 1.0,
+) -> np.ndarray:
     """Predict the state under each command held for `duration` (eq. 1-3).
 
     x0: (9,) present state; cmds: (K, 2) of (delta rad, n r/min); step: s, with
@@ -108,26 +163,25 @@ def rollout(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, s
     With numba, one compiled call (`fleet.kernels.rollout`) does the same arithmetic as
     the numpy reference `_rollout_numpy`, about 9 times faster at 99 candidates.
     """
-    if not kernels.AVAILABLE:
-        return _rollout_numpy(x0, cmds, p, duration, step)
     x0 = np.ascontiguousarray(x0, dtype=float)
     cmds = np.ascontiguousarray(np.atleast_2d(np.asarray(cmds, dtype=float)))
     s_count = max(1, int(round(duration / step)))
     h = duration / s_count
-    half = np.arange(2 * s_count + 1) * (h / 2.0)
+    half = np.arange(2 * s_count + 1) * (h / 2.0)  # (2S+1,) times of every RK stage
+    n_t, dr_t, drd_t = actuators(x0, cmds, p, half, ramp_from, interval)
+    if not kernels.AVAILABLE:
+        return _rollout_numpy(x0, h, n_t, dr_t, drd_t, p)
     damping = np.array([p.d11 / p.m11, p.d22 / p.m22, p.d33 / p.m33])
     # float(): an int from a scenario file would make numba compile a second version mid-run.
     return kernels.rollout(
         x0,
-        cmds,
-        gear_transition(half, p),
+        np.ascontiguousarray(n_t),
+        np.ascontiguousarray(dr_t),
+        np.ascontiguousarray(drd_t),
         float(h),
         float((1.0 - p.thrust_deduction) * p.rho),
         float(p.propeller_diameter**4),
         float(p.k_t),
-        float(p.rpm_rate),
-        float(p.steering_gain),
-        float(p.max_delta),
         np.array([p.m11, p.m22, p.m33], dtype=float),
         float(p.yaw_sign),
         float(p.length / 2.0),
@@ -137,16 +191,13 @@ def rollout(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, s
     )
 
 
-def _rollout_numpy(x0: np.ndarray, cmds: np.ndarray, p: VesselModel, duration: float, step: float) -> np.ndarray:
-    """`rollout` in numpy, batched over candidates with a loop over time: the reference."""
-    cmds = np.atleast_2d(np.asarray(cmds, dtype=float))
-    k_count = cmds.shape[0]
-    s_count = max(1, int(round(duration / step)))
-    h = duration / s_count
-    half = np.arange(2 * s_count + 1) * (h / 2.0)  # (2S+1,) times of every RK stage
+def _rollout_numpy(x0: np.ndarray, h: float, n_t: np.ndarray, dr_t: np.ndarray, drd_t: np.ndarray, p: VesselModel) -> np.ndarray:
+    """`rollout` in numpy, batched over candidates with a loop over time: the reference.
 
-    n_t = thruster_speed(np.full(k_count, x0[N]), cmds[:, 1], half, p)  # (K, 2S+1)
-    dr_t, drd_t = steering_angle(x0[DR], x0[DRD], cmds[:, 0], half, p)
+    n_t, dr_t, drd_t: (K, 2S+1) actuator profiles at every RK stage time (`actuators`).
+    """
+    k_count = n_t.shape[0]
+    s_count = (n_t.shape[1] - 1) // 2
     thrust_t = thrust(n_t, p)
     force = np.empty((3, k_count, 2 * s_count + 1))
     force[0] = thrust_t * np.cos(dr_t) / p.m11

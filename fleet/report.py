@@ -171,7 +171,11 @@ def outcome(run: Run) -> list[str]:
     ]
     collisions = m.get("collisions", [])
     if collisions:
-        lines.append(f"- **Collisions**: {len(collisions)}: " + "; ".join(f"{c['vessel']} with {c['with']} at {c['t']:.1f} s" for c in collisions) + ".")
+        lines.append(
+            f"- **Collisions**: {len(collisions)}: "
+            + "; ".join(f"{c['vessel']} with {c['with']} at {c['t']:.1f} s" for c in collisions)
+            + "."
+        )
     else:
         lines.append("- **Collisions**: none.")
     vessels = m.get("vessels", {})
@@ -190,18 +194,28 @@ def outcome(run: Run) -> list[str]:
             continue
         eo = v.get("E_open")
         if eo:
-            e_open.append(f"{vid} mean {eo['mean']:.1f} m (min {eo['min']:.1f}, max {eo['max']:.1f}, over {eo.get('ticks', '?')} ticks)")
+            e_open.append(
+                f"{vid} mean {eo['mean']:.1f} m (min {eo['min']:.1f}, max {eo['max']:.1f}, over {eo.get('ticks', '?')} ticks)"
+            )
         else:
             e_open.append(f"{vid}: no open-water stretch")
     if e_open:
-        lines.append("- **Formation error in open water** (E_open: no obstacle within d_r for 30 s, no formation change, leader > 150 m from its goal): " + "; ".join(e_open) + ".")
+        lines.append(
+            "- **Formation error in open water** (E_open: no obstacle within d_r for 30 s, no formation change, leader > 150 m from its goal): "
+            + "; ".join(e_open)
+            + "."
+        )
     t_note = []
     for vid, v in vessels.items():
         tt = v.get("T")
         if tt and "p99" in tt:
             t_note.append(f"{vid} p99 {tt['p99'] * 1000:.1f} ms")
     if t_note:
-        lines.append("- **Decision time**: " + ", ".join(t_note) + ". The maximum of T is usually the first decision, which includes compiling the kernels.")
+        lines.append(
+            "- **Decision time**: "
+            + ", ".join(t_note)
+            + ". The maximum of T is usually the first decision, which includes compiling the kernels."
+        )
     return lines
 
 
@@ -306,13 +320,26 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
         for i, (cx, cy, r, _, _) in enumerate(circles):
             if moving[i]:
                 ax.add_patch(Circle((cx, cy), r, facecolor=_rgb(DYNAMIC_OBSTACLE_COLOR), edgecolor="black", lw=0.6, zorder=3))
-                ax.annotate(field_.ids[i], (cx, cy), xytext=(6, 4), textcoords="offset points", ha="left", fontsize=8.5, zorder=6, annotation_clip=True)
+                ax.annotate(
+                    field_.ids[i],
+                    (cx, cy),
+                    xytext=(6, 4),
+                    textcoords="offset points",
+                    ha="left",
+                    fontsize=8.5,
+                    zorder=6,
+                    annotation_clip=True,
+                )
                 bx, by = field_.base[i, 0], field_.base[i, 1]
                 ax.plot([bx, cx], [by, cy], ls=":", color=_rgb(DYNAMIC_OBSTACLE_COLOR), lw=1.0, zorder=2)
             else:
                 ax.add_patch(Circle((cx, cy), r, facecolor=_rgb(STATIC_OBSTACLE_COLOR), edgecolor="none", alpha=0.75, zorder=2))
         for vid, c in ends.items():
-            ax.add_patch(Circle(tuple(c), max(sc.controller.goal_radius, 0.0), fill=False, ls="--", lw=1.2, edgecolor=colors[vid], zorder=4))
+            ax.add_patch(
+                Circle(
+                    tuple(c), max(sc.controller.goal_radius, 0.0), fill=False, ls="--", lw=1.2, edgecolor=colors[vid], zorder=4
+                )
+            )
         for v in sc.vessels:
             s = run.series[v.id]
             upto = s["t"] <= t + 1e-9
@@ -325,7 +352,9 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
             plan = _plan_at(run.plans.get(v.id, []), t)
             if plan is not None:
                 ax.plot(plan[:, 0], plan[:, 1], color=_rgb(PLAN_COLOR), lw=1.6, zorder=6)
-            ax.plot(s["x"][k], s["y"][k], marker=(3, 0, s["psi_deg"][k] - 90.0), ms=9, color=color, mec="black", mew=0.5, zorder=7)
+            ax.plot(
+                s["x"][k], s["y"][k], marker=(3, 0, s["psi_deg"][k] - 90.0), ms=9, color=color, mec="black", mew=0.5, zorder=7
+            )
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
@@ -333,7 +362,7 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.grid(True, lw=0.3, alpha=0.5)
-    for ax in list(axes.flat)[len(times):]:
+    for ax in list(axes.flat)[len(times) :]:
         ax.axis("off")
     handles = [Line2D([], [], color=colors[v.id], lw=1.6, marker=(3, 0, 0), ms=8, label=v.id) for v in sc.vessels]
     if run.plans:
@@ -343,7 +372,9 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
     if (~moving).any():
         handles.append(Patch(facecolor=_rgb(STATIC_OBSTACLE_COLOR), alpha=0.75, label="static obstacle"))
     if moving.any():
-        handles.append(Patch(facecolor=_rgb(DYNAMIC_OBSTACLE_COLOR), edgecolor="black", label="dynamic obstacle (dotted: its track)"))
+        handles.append(
+            Patch(facecolor=_rgb(DYNAMIC_OBSTACLE_COLOR), edgecolor="black", label="dynamic obstacle (dotted: its track)")
+        )
     fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 8), frameon=False)
     fig.suptitle(f"{sc.run.name}: motion sequence" + ("" if run.plans else " (predicted trajectories not recorded)"), fontsize=13)
     fig.savefig(path)
@@ -479,12 +510,23 @@ def series_figures(run: Run, figures: Path) -> list[Path]:
             found.setdefault(label, h)
     order = [v.id for v in run.scenario.vessels] + ["formation change"]
     shared = {label: found[label] for label in order if label in found}
-    spare = list(axes.flat)[len(wanted):]
+    spare = list(axes.flat)[len(wanted) :]
     for ax in spare:
         ax.axis("off")
     if spare:  # the shared legend and the outcome in the spare panel
-        spare[0].legend(shared.values(), shared.keys(), loc="upper left", ncol=2, frameon=False, fontsize=11)
-        spare[0].text(0.02, 0.62, summary_text(run), va="top", ha="left", fontsize=10.5, family="monospace", transform=spare[0].transAxes)
+        spare[0].legend(
+            shared.values(), shared.keys(), loc="upper left", ncol=1 if len(shared) <= 4 else 2, frameon=False, fontsize=11
+        )
+        spare[0].text(
+            0.02,
+            0.55 if len(shared) <= 4 else 0.62,
+            summary_text(run),
+            va="top",
+            ha="left",
+            fontsize=10.5,
+            family="monospace",
+            transform=spare[0].transAxes,
+        )
     else:
         fig.legend(shared.values(), shared.keys(), loc="outside lower center", ncol=len(shared), frameon=False)
     fig.suptitle(f"{run.scenario.run.name}: evaluation results", fontsize=13)

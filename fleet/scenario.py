@@ -127,6 +127,13 @@ class _Table:
             raise self.error(name, expected)
         return default
 
+    def boolean(self, name: str, default: Any = _MISSING) -> Any:
+        """true or false."""
+        value = self.raw(name, default, "true or false")
+        if not isinstance(value, bool):
+            raise self.error(name, "true or false", value)
+        return value
+
     def number(self, name: str, default: Any = _MISSING, rule: _Rule = ANY) -> Any:
         """A finite number (an int is fine, a bool is not) that satisfies `rule`, as float."""
         if name not in self.data:
@@ -335,6 +342,10 @@ def _controller(t: _Table | None) -> Controller:
         peer_margin=t.number("peer_margin", d.peer_margin, NON_NEGATIVE),
         peer_range=t.number("peer_range", d.peer_range, POSITIVE),
         lookahead=t.number("lookahead", d.lookahead, NON_NEGATIVE),
+        detour=t.boolean("detour", d.detour),
+        lag_tolerance=t.number("lag_tolerance", d.lag_tolerance, NON_NEGATIVE),
+        detour_margin=t.number("detour_margin", d.detour_margin, NON_NEGATIVE),
+        steering=t.string("steering", d.steering, ("hold", "ramp")),
         report_timeout=t.number("report_timeout", d.report_timeout, POSITIVE),
         command_timeout=t.number("command_timeout", d.command_timeout, POSITIVE),
     )

@@ -15,7 +15,8 @@ seeds the random obstacle field as well as the comms fault draws: each seed is a
 field, and the same seed across losses and latencies is the same field (paired comparison).
 
 Outputs, from every finished cell of the grid asked for: ``DIR/sweep.csv`` (one row per
-run, `COLUMNS`), ``DIR/sweep.json`` (what was asked, how many cells ran), and the figures
+run, `COLUMNS`), ``DIR/sweep.json`` (what was asked, how many cells ran,
+the code's fingerprint; a warning when finished cells ran with other code), and the figures
 ``success_rate.png``, ``min_separation.png``, ``formation_error.png`` (against loss, a line
 per latency, or per set of latencies whose runs came out identical; mean over seeds with
 min-max bars, or a 95 % Wilson interval for the success rate) and ``success_heatmap.png``.
@@ -33,6 +34,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import shutil
+import signal
 import sys
 import time
 import traceback
@@ -50,6 +52,7 @@ COLUMNS = (
 )
 AXES = ("comms.loss", "comms.latency", "run.seed")  # the keys the grid sets in every cell
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+NOT_IN_A_RUN = ("sweep.py", "report.py", "cli.py")  # fleet modules a run never executes
 FIGURES = ("success_rate.png", "min_separation.png", "formation_error.png", "success_heatmap.png")
 
 SweepProgress = Callable[[int, int], None]  # (cells done, cells in the grid)
@@ -154,11 +157,16 @@ def sweep(
     if progress is not None:
         progress(len(cells) - len(todo), len(cells))
     errors = _run_cells(todo, cell_dir, n_workers, timeout, lambda done: progress(len(cells) - len(todo) + done, len(cells)) if progress else None)
+    code = code_version()
+    other_code = [c.name for c in cells if c.name not in errors and _cell_code(cell_dir / c.name) != code]
+    if other_code:
+        log.warning("sweep: %d of %d cells ran with other code than the current (%s), e.g. %s: the table mixes versions", len(other_code), len(cells), code, other_code[0])
     rows = [row_of(c, cell_dir / c.name / "metrics.json", errors.get(c.name)) for c in cells]
     csv_path = write_csv(out / "sweep.csv", rows)
     call = {
         "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cells": len(cells), "ran": len(todo), "reused": len(cells) - len(todo),
         "failed": len(errors), "workers": n_workers, "cores": cores, "wall_time": round(time.monotonic() - started, 3),
+        "code": code, "cells_with_other_code": len(other_code),
     }
     meta_file = out / "sweep.json"
     history = json.loads(meta_file.read_text()).get("history", []) if meta_file.exists() else []
@@ -177,6 +185,30 @@ def _title(cells: list[Cell], scenario_path: str | Path) -> str:
     seeds = sorted({c.seed for c in cells})
     span = f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]}"
     return f"{Path(scenario_path).stem}, {len(seeds)} {span.split()[0]} per point ({span})"
+
+
+def code_version() -> str:
+    """A fingerprint of the code a run executes: sha256 of the .py files of fleet (but `NOT_IN_A_RUN`), vessel_agent, world_sim."""
+    import hashlib
+    import importlib.util
+
+    digest = hashlib.sha256()
+    for package in ("fleet", "vessel_agent", "world_sim"):
+        spec = importlib.util.find_spec(package)
+        for root in (spec.submodule_search_locations or []) if spec else []:
+            for file in sorted(Path(root).rglob("*.py")):
+                if package == "fleet" and file.name in NOT_IN_A_RUN:
+                    continue
+                digest.update(f"{package}/{file.relative_to(root).as_posix()}\0".encode())
+                digest.update(file.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cell_code(cell: Path) -> str:
+    try:
+        return (cell / "code.txt").read_text().strip()
+    except OSError:
+        return "unknown"
 
 
 def _finished(cell_dir: Path, cell: Cell) -> bool:
@@ -207,7 +239,8 @@ def _run_cells(todo: list[Cell], cell_dir: Path, workers: int, timeout: float | 
                 proc = ctx.Process(target=run_cell, args=(cell.text, str(work)), name=f"sweep:{cell.name}", daemon=True)
                 proc.start()
                 running[proc.sentinel] = (proc, cell, time.monotonic())
-            ready = multiprocessing.connection.wait(list(running), timeout=1.0)
+            wait = 1.0 if timeout is None else max(0.0, min(t0 + timeout for _, _, t0 in running.values()) - time.monotonic())
+            ready = multiprocessing.connection.wait(list(running), timeout=min(1.0, wait))
             now = time.monotonic()
             for sentinel in list(running):
                 proc, cell, t0 = running[sentinel]
@@ -256,7 +289,14 @@ def run_cell(text: str, work: str) -> None:
     """
     for var in THREAD_VARS:  # one core per cell: the sweep runs cells side by side
         os.environ.setdefault(var, "1")
+    try:  # a cell outlives no sweep: SIGTERM when the sweep's process dies, however it dies
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
     work_dir = Path(work)
+    (work_dir / "code.txt").write_text(code_version() + "\n")  # what this cell runs (see code_version)
     log_file = open(work_dir / "cell.log", "a")  # noqa: SIM115 - stays open for the process's life
     os.dup2(log_file.fileno(), 2)
     sys.stderr = log_file
@@ -452,7 +492,7 @@ def plot(rows: list[dict[str, Any]], out: Path, title: str = "") -> list[Path]:
     ax.set_ylim(-5, 105)
     ax.set_ylabel("success rate (%): no collision, every goal reached")
     ax.set_title(f"Success rate against report loss\n{title}; bars: 95 % Wilson interval", fontsize=10)
-    ax.legend(title="one-way latency", fontsize=8)
+    _legend(ax)
     paths.append(_save(fig, out / "success_rate.png"))
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -460,7 +500,7 @@ def plot(rows: list[dict[str, Any]], out: Path, title: str = "") -> list[Path]:
     ax.set_ylim(bottom=0)
     ax.set_ylabel("minimum separation between vessels (m)")
     ax.set_title(f"Closest approach of two vessels (centre to centre)\n{title}; line: mean, bars: min-max over seeds", fontsize=10)
-    ax.legend(title="one-way latency", fontsize=8)
+    _legend(ax)
     paths.append(_save(fig, out / "min_separation.png"))
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
@@ -470,7 +510,7 @@ def plot(rows: list[dict[str, Any]], out: Path, title: str = "") -> list[Path]:
     axes[1].set_title("open water only (E_open): followers' mean\nruns with no open-water stretch left out", fontsize=10)
     axes[0].set_ylabel("formation error E (m), distance to the desired slot")
     axes[0].set_ylim(bottom=0)
-    axes[0].legend(title="one-way latency", fontsize=8)
+    _legend(axes[0])
     fig.suptitle(f"Formation keeping error against report loss\n{title}; line: mean, bars: min-max over seeds", fontsize=10)
     paths.append(_save(fig, out / "formation_error.png"))
 
@@ -481,7 +521,8 @@ def plot(rows: list[dict[str, Any]], out: Path, title: str = "") -> list[Path]:
         for j, loss in enumerate(losses):
             p = at.get((loss, lat))
             text = "-" if p is None else (f"{p.successes}/{p.runs}" if p.runs else "failed") + (f"\n+{p.failed} failed" if p and p.failed and p.runs else "")
-            ax.text(j, i, text, ha="center", va="center", fontsize=9)
+            dark = p is not None and p.runs and not 0.2 < p.success_rate < 0.9
+            ax.text(j, i, text, ha="center", va="center", fontsize=9, color="white" if dark else "black")
     ax.set_xticks(range(len(losses)), [f"{x:g}" for x in pct])
     ax.set_yticks(range(len(latencies)), [f"{x:g}" for x in latencies])
     ax.set_xlabel("report loss (%)")
@@ -516,6 +557,11 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _legend(ax: Any) -> None:
+    if ax.get_legend_handles_labels()[0]:  # nothing drawn (every cell failed): no legend
+        ax.legend(title="one-way latency", fontsize=8)
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -555,6 +601,10 @@ class CellBar:
             self.stream.flush()
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def number_list(text: str) -> list[float]:
     """argparse type: '0,0.1,0.3' -> [0.0, 0.1, 0.3]."""
     try:
@@ -584,6 +634,7 @@ def command(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-sweep-{time.strftime('%Y%m%d-%H%M%S')}"
     bar = CellBar(Path(args.scenario).stem)
+    signal.signal(signal.SIGTERM, _interrupt)  # stop the cells as Ctrl-C does
     try:
         csv_path = sweep(args.scenario, args.loss, args.latency, args.seeds, out, args.workers, args.set, bar, timeout=args.timeout)
     except (scenario_io.ScenarioError, SweepError) as exc:
@@ -598,6 +649,8 @@ def command(args: argparse.Namespace) -> int:
     print(summary(rows))
     meta = json.loads((out / "sweep.json").read_text())
     print(f"\n{meta['cells']} cells: {meta['ran']} run now, {meta['reused']} from before, {meta['failed']} failed; {meta['workers']} workers")
+    if meta["cells_with_other_code"]:
+        print(f"fleet: {meta['cells_with_other_code']} cells ran with other code than the current ({meta['code']}): the table mixes versions", file=sys.stderr)
     print(f"sweep directory: {out} (sweep.csv, {', '.join(FIGURES)})")
     if meta["failed"]:
         print(f"fleet: {meta['failed']} cells failed: see the error column of {csv_path} and cells/*.failed/error.txt", file=sys.stderr)

@@ -274,7 +274,10 @@ class Visualiser:
             # Its own session: the window outlives the run (and the launcher's stop signal).
             proc = subprocess.Popen(
                 [str(exe), "--port", str(port), "--hide-welcome-screen", "--expect-data-soon"],
-                stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+                stdout=stream,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
             )
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
@@ -312,13 +315,17 @@ class Visualiser:
         bounds = rrb.VisualBounds2D(x_range=[x0 - pad, x1 + pad], y_range=[-y1 - pad, -y0 + pad])  # map/world flips y
         # The vessels' colours are the same in every plot: one legend (on V) is enough.
         series = [
-            rrb.TimeSeriesView(origin=f"/series/{name}", name=title, plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom, visible=name == "V"))
+            rrb.TimeSeriesView(
+                origin=f"/series/{name}", name=title, plot_legend=rrb.PlotLegend(rrb.Corner2D.RightBottom, visible=name == "V")
+            )
             for name, title in SERIES
         ]
         comms = rrb.Vertical(
             rrb.TimeSeriesView(origin="/comms/staleness", name="Newest report's age (s)"),
             rrb.TimeSeriesView(origin="/comms/mode", name="Peer mode: 0 fresh, 1 stale, 2 contact, 3 none"),
-            rrb.TimeSeriesView(origin="/comms", contents=["/comms/delivered/**", "/comms/dropped/**"], name="Peer reports delivered / dropped"),
+            rrb.TimeSeriesView(
+                origin="/comms", contents=["/comms/delivered/**", "/comms/dropped/**"], name="Peer reports delivered / dropped"
+            ),
             rrb.TextLogView(origin="/events", name="Events"),
             rrb.TextDocumentView(origin="/comms/stats", name="Node counters"),
             row_shares=[2, 2, 2, 3, 2],
@@ -347,37 +354,76 @@ class Visualiser:
         ui = rr.Radius.ui_points
         rec.log("map/world", rr.Transform3D(mat3x3=[[1, 0, 0], [0, -1, 0], [0, 0, 1]]), static=True)
         (x0, x1), (y0, y1) = self.scenario.area
-        rec.log("map/world/area", rr.LineStrips2D([[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[AREA_COLOR], radii=ui(1.0)), static=True)
+        rec.log(
+            "map/world/area",
+            rr.LineStrips2D([[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]], colors=[AREA_COLOR], radii=ui(1.0)),
+            static=True,
+        )
         for v in self.scenario.vessels:
             color = self.colors[v.id]
             base = f"map/world/vessels/{entity_name(v.id)}"
-            rec.log(f"{base}/start", rr.Points2D([v.start], colors=[color], radii=ui(4.0), labels=[f"{v.id} start"], show_labels=False), static=True)
+            rec.log(
+                f"{base}/start",
+                rr.Points2D([v.start], colors=[color], radii=ui(4.0), labels=[f"{v.id} start"], show_labels=False),
+                static=True,
+            )
             if v.goal is not None:
                 rec.log(
                     f"map/world/goal/{entity_name(v.id)}",
-                    rr.Ellipses2D(centers=[v.goal], half_sizes=[[self.goal_radius, self.goal_radius]], colors=[GOAL_COLOR], line_radii=ui(1.5), labels=[f"{v.id} goal"]),
+                    rr.Ellipses2D(
+                        centers=[v.goal],
+                        half_sizes=[[self.goal_radius, self.goal_radius]],
+                        colors=[GOAL_COLOR],
+                        line_radii=ui(1.5),
+                        labels=[f"{v.id} goal"],
+                    ),
                     static=True,
                 )
             rec.log(f"{base}/hull", rr.LineStrips2D.from_fields(colors=[color], radii=ui(1.5)), static=True)
-            rec.log(f"{base}/marker", rr.Points2D.from_fields(colors=[color], radii=ui(4.0), labels=[v.id], show_labels=True), static=True)
+            rec.log(
+                f"{base}/marker",
+                rr.Points2D.from_fields(colors=[color], radii=ui(4.0), labels=[v.id], show_labels=True),
+                static=True,
+            )
             rec.log(f"{base}/heading", rr.Arrows2D.from_fields(colors=[color], radii=ui(1.0)), static=True)
             rec.log(f"{base}/trail", rr.LineStrips2D.from_fields(colors=[color], radii=ui(1.0)), static=True)
             rec.log(
                 f"{base}/ranges",
                 rr.Ellipses2D.from_fields(
-                    half_sizes=[[self.d_a, self.d_a], [self.d_r, self.d_r]], colors=[(*color, 70), (*color, 140)], line_radii=ui(0.75),
-                    labels=[f"{v.id} detection range {self.d_a:.0f} m", f"{v.id} safety range {self.d_r:.0f} m"], show_labels=False,
+                    half_sizes=[[self.d_a, self.d_a], [self.d_r, self.d_r]],
+                    colors=[(*color, 70), (*color, 140)],
+                    line_radii=ui(0.75),
+                    labels=[f"{v.id} detection range {self.d_a:.0f} m", f"{v.id} safety range {self.d_r:.0f} m"],
+                    show_labels=False,
                 ),
                 static=True,
             )
-            rec.log(f"{base}/plan", rr.LineStrips2D.from_fields(colors=[PLAN_COLOR], radii=ui(1.25), labels=[f"{v.id} predicted"], show_labels=False), static=True)
-            rec.log(f"{base}/target", rr.Points2D.from_fields(colors=[color], radii=ui(3.0), labels=[f"{v.id} sub-target"], show_labels=False), static=True)
+            rec.log(
+                f"{base}/plan",
+                rr.LineStrips2D.from_fields(colors=[PLAN_COLOR], radii=ui(1.25), labels=[f"{v.id} predicted"], show_labels=False),
+                static=True,
+            )
+            rec.log(
+                f"{base}/target",
+                rr.Points2D.from_fields(colors=[color], radii=ui(3.0), labels=[f"{v.id} sub-target"], show_labels=False),
+                static=True,
+            )
             if v.role == "follower":
-                rec.log(f"{base}/slot", rr.Points2D.from_fields(colors=[color], radii=ui(2.0), labels=[f"{v.id} slot"], show_labels=False), static=True)
+                rec.log(
+                    f"{base}/slot",
+                    rr.Points2D.from_fields(colors=[color], radii=ui(2.0), labels=[f"{v.id} slot"], show_labels=False),
+                    static=True,
+                )
         for m in self.scenario.dynamic:
             rec.log(
                 f"map/world/obstacles/{entity_name(m.id)}",
-                rr.Ellipses2D.from_fields(half_sizes=[[m.radius, m.radius]], colors=[DYNAMIC_OBSTACLE_COLOR], labels=[m.id], show_labels=True, line_radii=ui(1.5)),
+                rr.Ellipses2D.from_fields(
+                    half_sizes=[[m.radius, m.radius]],
+                    colors=[DYNAMIC_OBSTACLE_COLOR],
+                    labels=[m.id],
+                    show_labels=True,
+                    line_radii=ui(1.5),
+                ),
                 static=True,
             )
             self.movers.add(m.id)
@@ -385,15 +431,35 @@ class Visualiser:
             for v in self.scenario.vessels:
                 if name == "E" and v.role != "follower":
                     continue
-                rec.log(f"series/{name}/{entity_name(v.id)}", rr.SeriesLines(colors=[self.colors[v.id]], names=[v.id], widths=[1.5]), static=True)
+                rec.log(
+                    f"series/{name}/{entity_name(v.id)}",
+                    rr.SeriesLines(colors=[self.colors[v.id]], names=[v.id], widths=[1.5]),
+                    static=True,
+                )
         for v in self.ids:
             rec.log(f"comms/staleness/{entity_name(v)}", rr.SeriesLines(colors=[self.colors[v]], names=[v]), static=True)
-            rec.log(f"comms/delivered/{entity_name(v)}", rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} delivered"]), static=True)
-            rec.log(f"comms/dropped/{entity_name(v)}", rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} dropped"], widths=[3.0]), static=True)
+            rec.log(
+                f"comms/delivered/{entity_name(v)}",
+                rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} delivered"]),
+                static=True,
+            )
+            rec.log(
+                f"comms/dropped/{entity_name(v)}",
+                rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} dropped"], widths=[3.0]),
+                static=True,
+            )
             for peer in self.ids:
                 if peer != v:
-                    rec.log(f"comms/mode/{entity_name(v)}/{entity_name(peer)}", rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} ← {peer}"]), static=True)
-        rec.log("comms/stats", rr.TextDocument("The nodes report their counters at the end of the run.", media_type="text/markdown"), static=True)
+                    rec.log(
+                        f"comms/mode/{entity_name(v)}/{entity_name(peer)}",
+                        rr.SeriesLines(colors=[self.colors[v]], names=[f"{v} ← {peer}"]),
+                        static=True,
+                    )
+        rec.log(
+            "comms/stats",
+            rr.TextDocument("The nodes report their counters at the end of the run.", media_type="text/markdown"),
+            static=True,
+        )
 
     def scalar(self, entity: str, t: float, value: float) -> None:
         """Queue one point of a time series (sent in columns, a few ticks at a time)."""
@@ -415,7 +481,11 @@ class Visualiser:
 
         for entity, (times, values) in self.columns.items():
             if times:
-                self.rec.send_columns(entity, indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))], columns=rr.Scalars.columns(scalars=np.asarray(values)))
+                self.rec.send_columns(
+                    entity,
+                    indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times))],
+                    columns=rr.Scalars.columns(scalars=np.asarray(values)),
+                )
         self.columns.clear()
 
     # --- the loop ------------------------------------------------------------------------
@@ -554,11 +624,32 @@ class Visualiser:
                 if self.static_obstacles.get(ident) == (x, y, r):
                     continue
                 self.static_obstacles[ident] = (x, y, r)
-                rec.log(path, rr.Ellipses2D(centers=[[x, y]], half_sizes=[[r, r]], colors=[STATIC_OBSTACLE_COLOR], labels=[ident], show_labels=False, line_radii=rr.Radius.ui_points(1.0)), static=True)
+                rec.log(
+                    path,
+                    rr.Ellipses2D(
+                        centers=[[x, y]],
+                        half_sizes=[[r, r]],
+                        colors=[STATIC_OBSTACLE_COLOR],
+                        labels=[ident],
+                        show_labels=False,
+                        line_radii=rr.Radius.ui_points(1.0),
+                    ),
+                    static=True,
+                )
             elif ident in self.movers:
                 rec.log(path, rr.Ellipses2D.from_fields(centers=[[x, y]]))
             else:  # a mover the scenario does not list: style and all
-                rec.log(path, rr.Ellipses2D(centers=[[x, y]], half_sizes=[[r, r]], colors=[DYNAMIC_OBSTACLE_COLOR], labels=[ident], show_labels=True, line_radii=rr.Radius.ui_points(1.5)))
+                rec.log(
+                    path,
+                    rr.Ellipses2D(
+                        centers=[[x, y]],
+                        half_sizes=[[r, r]],
+                        colors=[DYNAMIC_OBSTACLE_COLOR],
+                        labels=[ident],
+                        show_labels=True,
+                        line_radii=rr.Radius.ui_points(1.5),
+                    ),
+                )
         self.obstacles[ob.k] = ob
         self.try_finish(ob.k)
 
@@ -600,7 +691,9 @@ class Visualiser:
         if ev.kind == "formation_change":
             self.bus_events.add((ev.kind, ""))
         details = ", ".join(f"{k}={v}" for k, v in ev.data.items())
-        self.event_text(ev.t, f"{ev.kind}" + (f": {details}" if details else ""), "WARN" if ev.kind in ("collision", "fault") else "INFO")
+        self.event_text(
+            ev.t, f"{ev.kind}" + (f": {details}" if details else ""), "WARN" if ev.kind in ("collision", "fault") else "INFO"
+        )
 
     def on_stats(self, st: messages.Stats) -> None:
         """A node's end-of-run counters (shown once the run is over)."""
@@ -648,14 +741,18 @@ class Visualiser:
                 desired = formation.desired_position(vid, v.slot, self.scenario.tasks, t, np.asarray(lead.x[:2]), course(lead.x))
                 self.scalar(f"series/E/{entity_name(vid)}", t, float(np.hypot(*(pos - desired))))
                 rec.log(f"map/world/vessels/{entity_name(vid)}/slot", rr.Points2D.from_fields(positions=desired[None, :]))
-            end = np.asarray(v.goal, dtype=float) if vid == self.leader and v.goal is not None else (desired if lead_done else None)
+            end = (
+                np.asarray(v.goal, dtype=float) if vid == self.leader and v.goal is not None else (desired if lead_done else None)
+            )
             if vid not in self.reached and end is not None and np.hypot(*(pos - end)) <= self.goal_radius:
                 self.reached.add(vid)
                 if ("goal", vid) not in self.bus_events:
                     self.event_text(t, f"goal: {vid} in its end area (inferred at the tick)", "INFO")
         self.infer_vessel_collisions(t, states)
 
-    def infer_obstacle_collisions(self, t: float, vid: str, pos: np.ndarray, circles: np.ndarray, ids: Sequence[str], length: float) -> None:
+    def infer_obstacle_collisions(
+        self, t: float, vid: str, pos: np.ndarray, circles: np.ndarray, ids: Sequence[str], length: float
+    ) -> None:
         """A collision with an obstacle seen at a tick (the simulator checks every physics step)."""
         if len(circles) == 0:
             return
@@ -700,8 +797,10 @@ class Visualiser:
         for name in sorted(self.stats):
             lines.append(f"| {name} | " + " | ".join(str(self.stats[name].get(k, "")) for k in keys) + " |")
         lines.append("")
-        lines.append("delivered / dropped (the comms plots) count peer reports as the receivers used them: "
-                     "`fresh` is delivered; `stale`, `contact` or `none` is dropped (late, lost, or out of range).")
+        lines.append(
+            "delivered / dropped (the comms plots) count peer reports as the receivers used them: "
+            "`fresh` is delivered; `stale`, `contact` or `none` is dropped (late, lost, or out of range)."
+        )
         self.rec.log("comms/stats", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
 
 
@@ -735,7 +834,9 @@ def run(bus: Bus, scenario: Scenario, run_name: str, mode: str, out_dir: Path | 
     Visualiser(bus, scenario, run_name, mode, out_dir, **options).serve()
 
 
-def start_memory(hub: Hub, scenario: Scenario, run_name: str, mode: str, out_dir: Path | None, timeout: float = 10.0, **options: Any) -> threading.Thread:
+def start_memory(
+    hub: Hub, scenario: Scenario, run_name: str, mode: str, out_dir: Path | None, timeout: float = 10.0, **options: Any
+) -> threading.Thread:
     """Start the viz node as a thread on an in-memory hub; return once it has subscribed.
 
     A failure of the node is logged and never raised: visualisation does not fail a run.
@@ -841,13 +942,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     """`python -m fleet.viz`: the viz node as its own process."""
     from fleet import shell
 
-    ap = argparse.ArgumentParser(prog="fleet-viz", description=DESCRIPTION, epilog=shell.ENDPOINT_HELP, formatter_class=argparse.RawDescriptionHelpFormatter, conflict_handler="resolve")
+    ap = argparse.ArgumentParser(
+        prog="fleet-viz",
+        description=DESCRIPTION,
+        epilog=shell.ENDPOINT_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        conflict_handler="resolve",
+    )
     shell.add_bus_options(ap)
     # --mode is the viz mode here (the brief's spelling); the Zenoh session mode moves to --session-mode.
     ap.add_argument("--mode", choices=MODES, default="rrd", help="spawn | web | rrd (default rrd)")
     ap.add_argument("--session-mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (default peer)")
     ap.add_argument("--out", help="run directory: recording.rrd goes there")
-    ap.add_argument("--viewer-port", type=int, help=f"gRPC port of the native viewer or the web mode's server (default {VIEWER_PORT}, or a free one)")
+    ap.add_argument(
+        "--viewer-port",
+        type=int,
+        help=f"gRPC port of the native viewer or the web mode's server (default {VIEWER_PORT}, or a free one)",
+    )
     ap.add_argument("--web-port", type=int, help=f"HTTP port of the web viewer (default {WEB_PORT}, or a free one)")
     ap.add_argument("--linger", type=float, default=0.0, help="seconds to keep serving a viewer after the run (web, spawn)")
     args = ap.parse_args(argv)

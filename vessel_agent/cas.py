@@ -90,7 +90,8 @@ def decide(
     peers: internal obstacles (followers only); n_max: the leader's thrust limit (eq. 20).
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
-    traj = rollout(state, cmds, p, c.horizon, c.prediction_step)  # (K, S+1, 9)
+    ramp_from = last_command[0] if c.steering == "ramp" else None
+    traj = rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)  # (K, S+1, 9)
     times = np.linspace(0.0, c.horizon, traj.shape[1])
     own_radius = p.length / 2.0
     reach = max(steady_surge(p.max_rpm, p), float(np.hypot(state[3], state[4]))) * c.horizon
@@ -111,9 +112,14 @@ def decide(
         do = np.minimum(do, gap * (c.safety_range / c.peer_range))
         clearance = np.minimum(clearance, gap)
 
+    aim = np.asarray(target, dtype=float)
+    if c.detour and len(near):
+        still = near[(near[:, 3] == 0.0) & (near[:, 4] == 0.0)]
+        heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
+        aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
     terms = np.stack(
         [
-            cost.attainability(traj, np.asarray(target, dtype=float)),
+            cost.attainability(traj, aim),
             np.minimum(do, c.safety_range),
             cost.stability(cmds, p.max_delta),
             cost.rapidity(traj),

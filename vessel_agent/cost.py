@@ -128,3 +128,46 @@ def heading_clearance(traj: np.ndarray, circles: np.ndarray, own_radius: float, 
     hit = (along > 0.0) & (perp2 < reach2)
     dist = np.where(hit, along - np.sqrt(np.maximum(reach2 - perp2, 0.0)), np.inf)
     return np.minimum(np.maximum(dist, 0.0).min(axis=1), cap)
+
+
+def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, inflate: float, course: float, reach: float) -> np.ndarray:
+    """The point to steer for: the target, or a tangent past the first circle that blocks it.
+
+    f1 measures the angle to the target as the crow flies, and f2 only the clearance along
+    each 15 s rollout: with a circle squarely on the line to the target, f1 keeps the
+    vessel pointed at it and f2 rewards braking, so the vessel slows into a dead end
+    instead of turning early (seen on dense fields). Here the navigation angle of f1 points
+    past such a circle instead: when the straight line to the target meets a circle
+    (grown by `inflate`) within `reach`, aim for the tangent point on the side nearer the
+    present course; repeat from there for the next blocking circle, a few times.
+    position, target: (2,); circles: (M, 3) static circles -> (2,).
+    """
+    goal = np.asarray(target, dtype=float)
+    if len(circles) == 0:
+        return goal
+    aim = goal
+    for _ in range(4):
+        seg = aim - position
+        length = float(np.hypot(*seg))
+        if length < 1e-6:
+            return aim
+        u = seg / length
+        rel = circles[:, :2] - position
+        along = rel @ u
+        across = np.abs(rel[:, 0] * u[1] - rel[:, 1] * u[0])
+        radius = circles[:, 2] + inflate
+        dist = np.hypot(rel[:, 0], rel[:, 1])
+        blocking = (across < radius) & (along > 0.0) & (along - radius < min(length, reach)) & (dist > radius)
+        if not blocking.any():
+            return aim
+        m = int(np.flatnonzero(blocking)[np.argmin(along[blocking])])
+        centre, grown = circles[m, :2], radius[m] * 1.05
+        d = float(dist[m])
+        bearing = float(np.arctan2(rel[m, 1], rel[m, 0]))
+        half = float(np.arcsin(min(1.0, grown / d)))
+        reach_t = float(np.sqrt(max(d * d - grown * grown, 0.0)))
+        sides = [bearing + half, bearing - half]
+        pick = min(sides, key=lambda a: abs(np.angle(np.exp(1j * (a - course)))))
+        aim = position + reach_t * np.array([np.cos(pick), np.sin(pick)])
+        del centre
+    return aim

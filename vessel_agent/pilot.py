@@ -22,6 +22,7 @@ import numpy as np
 
 from fleet import geometry
 from fleet.model import X, Y, rollout
+from fleet.model import course as course_of
 from fleet.params import Controller, Scenario, Slot, Task, Vessel
 from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
@@ -106,13 +107,14 @@ class Pilot:
     tasks: tuple[Task, ...] = ()
     base_slot: Slot | None = None
     fleet_goal: tuple[float, float] | None = None  # the leader's goal, for whoever leads
+    fleet: tuple[Vessel, ...] = ()  # every vessel of the scenario (their slots)
     leader_rpm: float | None = None  # the leader's own limit n_Lm, for whoever leads
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vessel_id: str) -> Pilot:
         v, lead = scenario.vessel(vessel_id), scenario.leader
         limit = lead.max_rpm if lead.max_rpm is not None else lead.model.max_rpm
-        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, limit)
+        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit)
 
 
 def peer_view(report: PeerReport | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
@@ -206,6 +208,32 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
     return target, b, pd_memory, False
 
 
+def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
+    """Thruster speeds of the followers the leader should wait for (eq. 19).
+
+    Eq. 19-20 cap the leader at the slowest follower's thruster speed plus n_c. Taken over
+    every follower, the cap feeds on itself: a slow leader puts the sub-targets close
+    (d_track = V_L t_p), the followers ease off, and the cap drops again, until the whole
+    formation crawls (seen on a dense field). A follower at or ahead of its slot is slow
+    because it can afford to be; only those more than `lag_tolerance` astern of their
+    slot, heard from within `report_timeout`, hold the leader back.
+    """
+    c = pilot.controller
+    here, heading = snap.state[:2], course_of(snap.state)
+    speeds = []
+    for report in snap.reports.values():
+        if report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
+            continue
+        follower = next((v for v in pilot.fleet if v.id == report.id), None)
+        if follower is None or follower.slot is None:
+            continue
+        desired = formation.desired_position(report.id, follower.slot, pilot.tasks, snap.t, here, heading)
+        behind = -formation.slot_error(np.array([report.x, report.y]), desired, heading)[0]
+        if behind > c.lag_tolerance:
+            speeds.append(report.n)
+    return speeds
+
+
 def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     """Decide one control tick: target, internal obstacles, thrust limit, CAS (sec. III-IV)."""
     c, v = pilot.controller, pilot.vessel
@@ -220,10 +248,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
         b = 1.0
         at_end = True
-        followers = []
-        for report in snap.reports.values():
-            if report.role == "follower" and not report.arrived and snap.t - report.t <= c.report_timeout:
-                followers.append(report.n)
+        followers = lagging_followers(pilot, snap)
         own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
         rpm_limit = formation.leader_rpm_limit(followers, own_limit, c.rpm_margin)
     else:

@@ -96,6 +96,20 @@ def test_a_second_call_runs_no_cell(small, capsys):
     assert "4 cells: 0 run now, 4 from before" in capsys.readouterr().out
 
 
+def test_cells_run_with_other_code_are_flagged(small):
+    note = small / "cells" / "loss=0_latency=0_seed=8" / "code.txt"
+    assert note.read_text().strip() == sweep.code_version()
+    saved = note.read_text()
+    try:
+        note.write_text("0123456789abcdef\n")  # as if the controller changed since that cell ran
+        sweep.sweep(TEST_ONE, [0.0, 0.5], [0.0], 2, small, overrides=SHORT)
+        meta = json.loads((small / "sweep.json").read_text())
+        assert meta["ran"] == 0 and meta["cells_with_other_code"] == 1
+        assert meta["code"] == sweep.code_version()
+    finally:
+        note.write_text(saved)
+
+
 def test_a_directory_of_another_scenario_is_refused(small):
     with pytest.raises(sweep.SweepError, match="another scenario"):
         sweep.sweep(TEST_ONE, [0.0], [0.0], 1, small, overrides=("run.duration=50",))

@@ -37,7 +37,9 @@ def short(name: str, duration: float = 30.0) -> Scenario:
     return scenario_io.load(ROOT / "scenarios" / f"{name}.toml", [f"run.duration={duration}"])
 
 
-def run_with_viz(sc: Scenario, out: Path, mode: str = "rrd", viz_join: float = 20.0, **options: object) -> tuple[dict, threading.Thread]:
+def run_with_viz(
+    sc: Scenario, out: Path, mode: str = "rrd", viz_join: float = 20.0, **options: object
+) -> tuple[dict, threading.Thread]:
     """Every node of a run on one hub, as `run_memory` does, plus the viz node in a thread."""
     hub, name = Hub(), sc.run.name
     threads = []
@@ -155,7 +157,9 @@ def test_report_uses_the_recording(recorded: tuple[Scenario, Path, dict, float])
     assert (out / "figures" / "motion.png").stat().st_size > 10_000
 
 
-def test_spawn_without_a_display_records_and_does_not_hang(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
+def test_spawn_without_a_display_records_and_does_not_hang(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     sc = short("paper-test-1", 10.0)
@@ -220,10 +224,20 @@ class Chromium:
 
         self.profile = tempfile.mkdtemp(prefix="fleet-chromium-")
         argv = [
-            str(CHROMIUM_BIN), "--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--remote-debugging-pipe",
-            "--no-first-run", f"--user-data-dir={self.profile}", f"--window-size={size[0]},{size[1]}", *flags, "about:blank",
+            str(CHROMIUM_BIN),
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-dev-shm-usage",
+            "--remote-debugging-pipe",
+            "--no-first-run",
+            f"--user-data-dir={self.profile}",
+            f"--window-size={size[0]},{size[1]}",
+            *flags,
+            "about:blank",
         ]
-        self.proc = subprocess.Popen(argv, preexec_fn=wire, close_fds=False, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.proc = subprocess.Popen(
+            argv, preexec_fn=wire, close_fds=False, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
         os.close(to_child_r)
         os.close(from_child_w)
         self._buf = b""
@@ -295,7 +309,9 @@ def colour_share(png: Path, rgb: tuple[int, int, int], tol: int = 40) -> float:
     return float((np.abs(region - np.array(rgb)).max(axis=2) <= tol).mean())
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed: the web viewer screenshot needs it (apt-get install -y chromium)")
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="chromium is not installed: the web viewer screenshot needs it (apt-get install -y chromium)"
+)
 def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
     sc = short("paper-test-1", 60.0)
     stop = threading.Event()
@@ -336,10 +352,18 @@ def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
 XVFB = shutil.which("Xvfb")
 
 
-@pytest.mark.skipif(XVFB is None, reason="Xvfb is not installed: the native viewer needs a display (apt-get install -y xvfb mesa-vulkan-drivers)")
-def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
-    display = next(n for n in range(90, 140) if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock"))
-    xvfb = subprocess.Popen([str(XVFB), f":{display}", "-screen", "0", "1600x1000x24"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+@pytest.mark.skipif(
+    XVFB is None, reason="Xvfb is not installed: the native viewer needs a display (apt-get install -y xvfb mesa-vulkan-drivers)"
+)
+def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
+) -> None:
+    display = next(
+        n for n in range(90, 140) if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock")
+    )
+    xvfb = subprocess.Popen(
+        [str(XVFB), f":{display}", "-screen", "0", "1600x1000x24"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     viewer_pid = None
     try:
         deadline = time.monotonic() + 10
@@ -353,7 +377,9 @@ def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(tmp_path: Path, monkey
         err = capfd.readouterr().err
         started = [ln for ln in err.splitlines() if "Rerun viewer started, pid" in ln]
         if not started:
-            pytest.fail(f"the viewer did not start: {err.strip().splitlines()[-1:]} (see {tmp_path / 'logs' / 'rerun-viewer.log'})")
+            pytest.fail(
+                f"the viewer did not start: {err.strip().splitlines()[-1:]} (see {tmp_path / 'logs' / 'rerun-viewer.log'})"
+            )
         viewer_pid = int(started[0].split("pid", 1)[1].split(",")[0])
         cmdline = Path(f"/proc/{viewer_pid}/cmdline").read_bytes().split(b"\0")
         assert Path(cmdline[0].decode()).resolve() == viz.viewer_binary().resolve(), "not the viewer binary itself"
