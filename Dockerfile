@@ -43,7 +43,9 @@ FROM base AS deps
 COPY wheelhouse/ /wheelhouse/
 RUN python3 -m venv /opt/venv \
  && /opt/venv/bin/pip install --no-index --find-links /wheelhouse -r /wheelhouse/requirements-node.txt \
- && /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__)"
+ && /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__)" \
+ && find /opt/venv/lib/python3*/site-packages/numpy /opt/venv/lib/python3*/site-packages/numba \
+         -depth -type d -name tests -exec rm -rf {} +
 
 # --- project: the fleet wheel built from this tree (setuptools from the wheelhouse) --------
 FROM deps AS project

@@ -63,7 +63,8 @@ class Controller:
     peer_margin: float = 10.0  # extra radius around a peer's hull in the safety term, m
     steering: str = "hold"  # how a candidate's steering evolves over the horizon: "hold" | "ramp"
     lag_tolerance: float = 15.0  # m astern of its slot before a follower holds the leader back
-    detour: bool = False  # aim f1 past a circle that blocks the line to the target
+    follow_trail: bool = True  # a follower whose sub-target is behind land sails in the leader's wake
+    detour: bool = True  # whoever leads aims f1 past a circle that blocks the line to its goal
     detour_margin: float = 20.0  # m added to a circle (and the hull) when aiming past it
     lookahead: float = 200.0  # m: cast the end course this far in the safety term; 0 = the paper's f2
     peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)

@@ -343,6 +343,7 @@ def _controller(t: _Table | None) -> Controller:
         peer_range=t.number("peer_range", d.peer_range, POSITIVE),
         lookahead=t.number("lookahead", d.lookahead, NON_NEGATIVE),
         detour=t.boolean("detour", d.detour),
+        follow_trail=t.boolean("follow_trail", d.follow_trail),
         lag_tolerance=t.number("lag_tolerance", d.lag_tolerance, NON_NEGATIVE),
         detour_margin=t.number("detour_margin", d.detour_margin, NON_NEGATIVE),
         steering=t.string("steering", d.steering, ("hold", "ramp")),

@@ -83,6 +83,7 @@ def decide(
     c: Controller,
     interval: float,
     n_max: float | None = None,
+    detour: bool = False,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -113,7 +114,7 @@ def decide(
         clearance = np.minimum(clearance, gap)
 
     aim = np.asarray(target, dtype=float)
-    if c.detour and len(near):
+    if detour and len(near):
         still = near[(near[:, 3] == 0.0) & (near[:, 4] == 0.0)]
         heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)

@@ -75,6 +75,7 @@ class Agent:
         self.bus.watch(k.alive("world-sim", "*"), lambda key, alive: self.inbox.put("sim", alive))
         self.warm_up()
         self.bus.token(k.alive("agent", self.id))
+        self.announce()
 
     def warm_up(self) -> None:
         """One throwaway decision, so that compiling the kernels is not timed as a decision."""
@@ -135,11 +136,18 @@ class Agent:
         elif tag == "peer":
             peer, up = msg  # type: ignore[misc]
             (self.alive_peers.add if up else self.alive_peers.discard)(peer)
+            self.announce()
         elif tag == "sim":
             # A node that was frozen sees every token vanish when it thaws, the simulator's
             # too, until its links are back: only a simulator gone for a while ends the agent.
             self.sim_lost_at = None if msg else time.monotonic()
         return True
+
+    def announce(self) -> None:
+        """Tell the simulator which agents this one can hear: over Zenoh, a peer is heard
+        once the direct link that carried its token is up, so the simulator lets a
+        (re)joining agent in only when it hears every live agent."""
+        self.bus.publish(self.keys.events, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": sorted(self.alive_peers)}))
 
     def control(self, what: str) -> bool:
         """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""
@@ -153,6 +161,7 @@ class Agent:
             self.paused = False
             self.ticks.clear(), self.states.clear(), self.obstacles.clear()
             self.bus.token(token)
+            self.announce()
         return True
 
     def ready(self, k: int) -> bool:

@@ -80,6 +80,8 @@ class Memory:
     last_command: tuple[float, float] | None = None  # None: start from the actuators' state
     pd: formation.PDState = field(default_factory=formation.PDState)
     arrived: bool = False
+    trail: tuple[tuple[float, float, float], ...] = ()  # the leader's reported (t, x, y), oldest first
+    trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
 
 
 @dataclass(frozen=True)
@@ -142,6 +144,7 @@ class LeaderView:
     ahead: np.ndarray
     ahead_course: float
     arrived: bool
+    speed: float = 0.0
 
 
 def leader_estimate(snap: Snapshot, c: Controller, interval: float) -> LeaderView | None:
@@ -160,11 +163,11 @@ def leader_estimate(snap: Snapshot, c: Controller, interval: float) -> LeaderVie
         at = geometry.resample_track(times, track, np.array([0.0, c.horizon - interval, c.horizon]))
         step = at[2] - at[1]
         ahead_course = float(np.arctan2(step[1], step[0])) if np.hypot(*step) > 0.05 else report.course
-        return LeaderView(at[0], report.course, at[2], ahead_course, report.arrived)
+        return LeaderView(at[0], report.course, at[2], ahead_course, report.arrived, report.speed)
     if contact is not None:
         here = np.array([contact.x, contact.y])
         ahead = here + contact.speed * c.horizon * np.array([np.cos(contact.course), np.sin(contact.course)])
-        return LeaderView(here, contact.course, ahead, contact.course, False)
+        return LeaderView(here, contact.course, ahead, contact.course, False, contact.speed)
     return None
 
 
@@ -174,6 +177,42 @@ def detected(obstacles: np.ndarray, position: np.ndarray, c: Controller) -> np.n
         return obstacles
     gap = np.hypot(obstacles[:, 0] - position[0], obstacles[:, 1] - position[1]) - obstacles[:, 2]
     return obstacles[gap <= c.detection_range]
+
+
+TRAIL_LENGTH = 600  # leader positions kept, one a tick
+
+
+def remember_trail(memory: Memory, snap: Snapshot) -> Memory:
+    """Add the leader's newest reported position to the trail the follower keeps."""
+    report = snap.reports.get(snap.leader_id)
+    trail = memory.trail if memory.trail_of == snap.leader_id else ()
+    if report is not None and (not trail or report.t > trail[-1][0]):
+        trail = (trail + ((report.t, report.x, report.y),))[-TRAIL_LENGTH:]
+    return replace(memory, trail=trail, trail_of=snap.leader_id)
+
+
+def blocked(start: np.ndarray, end: np.ndarray, circles: np.ndarray, inflate: float) -> bool:
+    """Whether the straight line from start to end passes through a (grown) circle."""
+    if len(circles) == 0:
+        return False
+    seg = end - start
+    length2 = float(seg @ seg)
+    if length2 < 1e-9:
+        return False
+    rel = circles[:, :2] - start
+    f = np.clip((rel @ seg) / length2, 0.0, 1.0)
+    gap = np.hypot(*(rel - f[:, None] * seg).T) - circles[:, 2] - inflate
+    return bool((gap < 0.0).any())
+
+
+def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndarray, ahead: float) -> np.ndarray:
+    """The point `ahead` metres along the leader's trail past the trail point nearest to
+    `position`, or the trail's newest point: (2,)."""
+    pts = np.array([(x, y) for _, x, y in trail])
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    nearest = int(np.argmin(np.hypot(pts[:, 0] - position[0], pts[:, 1] - position[1])))
+    goal = min(arc[nearest] + ahead, arc[-1])
+    return np.array([np.interp(goal, arc, pts[:, 0]), np.interp(goal, arc, pts[:, 1])])
 
 
 def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory) -> tuple[np.ndarray, float, formation.PDState, bool]:
@@ -205,6 +244,13 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
     error = formation.slot_error(own, desired, est.course)
     corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
     target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2)
+    fixed = circles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else circles
+    if c.follow_trail and len(memory.trail) >= 2 and blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
+        # The sub-target is behind land from here: restricted water, where the paper's
+        # formation contracts to a line. Sail in the leader's wake, which is known to be
+        # clear, one tracking distance ahead of the wake point nearest to this vessel.
+        # (at least a cruising 6 m/s ahead, so that a stopped leader still draws it on)
+        target = along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0))
     return target, b, pd_memory, False
 
 
@@ -252,6 +298,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
         rpm_limit = formation.leader_rpm_limit(followers, own_limit, c.rpm_margin)
     else:
+        memory = remember_trail(memory, snap)
         target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
     for pid in sorted(set(snap.reports) | set(snap.contacts)):
         mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
@@ -277,7 +324,10 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), (0.0, 0.0, 0.0, 0.0), c.safety_range, 1, 0, False)
     else:
         last = memory.last_command if memory.last_command is not None else (float(snap.state[6]), float(snap.state[8]))
-        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit)
+        # Followers steer for sub-targets that move with the leader (and for its wake when
+        # those are behind land); only whoever leads aims past circles that block its goal.
+        detour = c.detour and snap.role == "leader"
+        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour)
     out = Output(
         command=decision.command,
         plan=decision.plan,
@@ -289,4 +339,4 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         peer_modes=modes,
         rpm_limit=rpm_limit,
     )
-    return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)
+    return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)  # trail kept

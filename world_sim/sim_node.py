@@ -59,7 +59,8 @@ class Simulator:
         self.finished = False  # after the last tick, agents leaving is not news
         self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
         self.commands: dict[str, messages.Command] = {}
-        self.rejoining: set[str] = set()  # agents back from a fault, owed an answer this tick
+        self.rejoining: set[str] = set()
+        self.hears: dict[str, set[str]] = {}  # which agents each agent says it hears  # agents back from a fault, owed an answer this tick
         self.obstacle_reports: dict[int, messages.Obstacles] = {}
 
     def start(self) -> None:
@@ -94,13 +95,17 @@ class Simulator:
             self.obstacle_gen_alive = bool(msg)
         elif tag == "stats":
             self.stats[msg.name] = msg  # type: ignore[attr-defined]
+        elif tag == "event" and msg.kind == "agent_ready":  # type: ignore[attr-defined]
+            hears = msg.data.get("hears", [])  # type: ignore[attr-defined]
+            if isinstance(hears, list):
+                self.hears[str(msg.data.get("vessel"))] = {str(h) for h in hears}  # type: ignore[attr-defined]
         elif tag == "event" and msg.sender != NAME:  # type: ignore[attr-defined]
             self.world.events.append({"t": msg.t, "kind": msg.kind, **msg.data})  # type: ignore[attr-defined]
 
     def wait_for_nodes(self, commands: dict, obstacles: dict) -> None:
         """Block until every agent and the obstacle generator hold a liveliness token."""
         deadline = time.monotonic() + self.startup_timeout
-        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids)):
+        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(self.linked(v) for v in self.agent_ids)):
             if time.monotonic() > deadline:
                 missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
                 raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
@@ -111,10 +116,17 @@ class Simulator:
         self.world.events.append({"t": self.world.t, "kind": kind, **data})
         self.bus.publish(self.keys.events, messages.Event(NAME, self.world.t, kind, dict(data)))
 
+    def linked(self, vessel: str) -> bool:
+        """Whether an agent and every other live agent hear each other (their links are up:
+        over Zenoh peers do not relay, and a link's declarations come before its tokens)."""
+        others = self.alive - {vessel}
+        return others <= self.hears.get(vessel, set()) and all(vessel in self.hears.get(o, set()) for o in others)
+
     def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
-        """Wait until an agent's liveliness is as wanted (a fault has taken effect)."""
+        """Wait until an agent's liveliness is as wanted (a fault has taken effect); one
+        coming back must also hear every live agent, or it would miss their reports."""
         deadline = time.monotonic() + timeout
-        while (vessel in self.alive) != up:
+        while (vessel in self.alive) != up or (up and not self.linked(vessel)):
             if time.monotonic() > deadline:
                 log.warning("world-sim: %s did not %s within %.0f s", vessel, "come back" if up else "go", timeout)
                 return False

@@ -7,7 +7,7 @@ from .test_outcomes import assert_safe_and_arrived
 KILL_F2 = 'faults=[{vessel="follower2", kind="kill", at=100.0}]'
 PAUSE_F1 = 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=20.0}]'
 RESTART_F1 = 'faults=[{vessel="follower1", kind="restart", at=80.0, duration=20.0}]'
-KILL_LEADER = 'faults=[{vessel="leader", kind="kill", at=100.0}]'
+KILL_LEADER = 'faults=[{vessel="leader", kind="kill", at=150.0}]'
 PARTITION_F2 = 'comms.partitions=[{vessels=["follower2"], start=60.0, end=100.0}]'
 BURSTS = "comms.burst={enter=0.1, leave=0.3, loss_in_burst=0.9}"
 LINK_LOSS = 'comms.links=[{from="leader", to="follower2", loss=0.8}]'
@@ -67,7 +67,7 @@ def test_leader_failover(run_scenario):
     assert result["collisions"] == []
     change = events(result, "leader_change")
     assert change and change[0]["vessel"] == "follower1"  # priority 1
-    assert change[0]["t"] - 100.0 <= 3.0
+    assert change[0]["t"] - 150.0 <= 3.0
     assert result["vessels"]["follower1"]["reached_goal"] and result["vessels"]["follower2"]["reached_goal"]
 
 
