@@ -158,6 +158,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from fleet import sweep as sweep_cmd
+
+    return int(sweep_cmd.command(args))
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -180,6 +186,12 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="tables and figures from a finished run")
     rep.add_argument("dir", metavar="DIR")
     rep.set_defaults(func=cmd_report)
+
+    from fleet import sweep as sweep_cmd
+
+    sw = sub.add_parser("sweep", help="run a scenario over a grid of report loss x latency x seed")
+    sweep_cmd.add_arguments(sw)
+    sw.set_defaults(func=cmd_sweep)
 
     router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")

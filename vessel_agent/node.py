@@ -33,7 +33,7 @@ from fleet.params import Scenario
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
-SIM_GRACE = 5.0  # s without the simulator's token before an agent gives up
+SIM_GRACE = 60.0  # s without the simulator's token before an agent gives up (a cut link may heal)
 
 
 def report_of(msg: messages.Report) -> pilot.PeerReport:
@@ -141,6 +141,8 @@ class Agent:
             # A node that was frozen sees every token vanish when it thaws, the simulator's
             # too, until its links are back: only a simulator gone for a while ends the agent.
             self.sim_lost_at = None if msg else time.monotonic()
+            if msg:
+                self.announce()  # the simulator subscribes before it declares its token
         return True
 
     def announce(self) -> None:

@@ -12,7 +12,7 @@ from fleet.params import Scenario
 from world_sim import obstacles
 
 NAME = "obstacle-gen"
-SIM_GRACE = 5.0  # s without the simulator's token before giving up
+SIM_GRACE = 60.0  # s without the simulator's token before giving up (a cut link may heal)
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0) -> None:
