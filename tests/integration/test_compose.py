@@ -56,11 +56,17 @@ def images() -> None:
         _skip_or_fail("no Docker engine answers (docker info)")
     if not _compose_installed():
         _skip_or_fail("neither `docker compose` nor docker-compose is installed")
+    # A fresh clone has neither the wheelhouse nor the local base image: make them (the
+    # package index and the Debian mirror are reachable; no container registry is needed).
     if not (ROOT / "wheelhouse" / "requirements-node.txt").is_file():
-        _skip_or_fail("no wheelhouse: run scripts/build-wheelhouse")
+        made = subprocess.run([str(SCRIPTS / "build-wheelhouse")], cwd=ROOT, capture_output=True, text=True, timeout=900)
+        if made.returncode != 0:
+            _skip_or_fail(f"scripts/build-wheelhouse failed: {made.stderr[-500:]}")
     base = os.environ.get("FLEET_BASE", "fleet-base:local")
     if base == "fleet-base:local" and subprocess.run(["docker", "image", "inspect", base], capture_output=True).returncode != 0:
-        _skip_or_fail("no image fleet-base:local: run scripts/build-base-image (or set FLEET_BASE)")
+        made = subprocess.run([str(SCRIPTS / "build-base-image")], cwd=ROOT, capture_output=True, text=True, timeout=900)
+        if made.returncode != 0:
+            _skip_or_fail(f"scripts/build-base-image failed: {made.stderr[-500:]}")
     proc = subprocess.run([str(SCRIPTS / "build-images")], cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, f"build-images failed:\n{proc.stdout}\n{proc.stderr}"
 
