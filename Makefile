@@ -18,7 +18,7 @@ run: install
 	$(BIN)/fleet run scenarios/paper-test-1.toml
 
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --durations=15
 
 bench: install
 	$(BIN)/python benchmarks/decision.py
