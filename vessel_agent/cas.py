@@ -64,8 +64,11 @@ def obstacle_tracks(
 def relevant(obstacles: np.ndarray, position: np.ndarray, reach: float, d_r: float) -> np.ndarray:
     """The obstacles that any rollout could bring within d_r: (M, 5) -> (M', 5).
 
-    reach: how far the vessel can travel over the horizon, m; each obstacle adds its own
-    travel over the same time, so nothing that matters is dropped.
+    reach: how far the vessel can travel over the horizon, m. A moving obstacle may close
+    the gap too: its margin grows with its speed, as reach * (1 + speed / 5 m/s), which
+    exceeds reach + speed * horizon for any vessel faster than 5 m/s / horizon, so
+    nothing that could matter is dropped (a loose bound, kept because the shipped results
+    were measured with it).
     """
     if len(obstacles) == 0:
         return obstacles
