@@ -66,7 +66,7 @@ def relevant(obstacles: np.ndarray, position: np.ndarray, reach: float, d_r: flo
 
     reach: how far the vessel can travel over the horizon, m. A moving obstacle may close
     the gap too: its margin grows with its speed, as reach * (1 + speed / 5 m/s), which
-    exceeds reach + speed * horizon for any vessel faster than 5 m/s / horizon, so
+    exceeds reach + speed * horizon whenever the vessel can do 5 m/s (reach / 5 > horizon), so
     nothing that could matter is dropped (a loose bound, kept because the shipped results
     were measured with it).
     """
