@@ -15,7 +15,7 @@ from world_sim import sim_node
 DESCRIPTION = """The world simulator of a fleet run: plant physics, the clock, collisions, the run directory.
 
 Start it first; it serves the scenario to the other nodes on fleet/<run>/scenario.
-On one machine `fleet run` starts it for you. By hand, across machines:
+On one machine `fleet run` starts it for you. By hand, each node on another machine:
 
   world-sim --scenario scenarios/paper-test-1.toml --run demo --listen tcp/0.0.0.0:7447 --out runs/demo
   obstacle-gen --run demo --connect tcp/SIM_HOST:7447

@@ -11,7 +11,8 @@ from world_sim import obstacle_node
 
 DESCRIPTION = """The obstacle generator of a fleet run: static field, map, moving obstacles.
 
-It fetches the scenario from the simulator, so it needs only the run name and an endpoint:
+It fetches the scenario from the simulator, so on another machine it needs only the run
+name and an endpoint:
 
   obstacle-gen --run demo --connect tcp/SIM_HOST:7447
 """
