@@ -23,9 +23,12 @@ ROOT = Path(__file__).resolve().parent.parent
 FLEET = Path(sys.executable).parent / "fleet"
 
 
-def run(scenario: str, bus: str, out: Path) -> tuple[dict, float]:
+def run(scenario: str, bus: str, out: Path, topology: str = "peer") -> tuple[dict, float]:
     started = time.monotonic()
-    proc = subprocess.run([str(FLEET), "run", str(ROOT / "scenarios" / scenario), "--bus", bus, "--out", str(out)], capture_output=True, text=True)
+    args = [str(FLEET), "run", str(ROOT / "scenarios" / scenario), "--bus", bus, "--out", str(out)]
+    if bus == "zenoh":
+        args += ["--topology", topology]
+    proc = subprocess.run(args, capture_output=True, text=True)
     total = time.monotonic() - started
     if proc.returncode != 0:
         raise SystemExit(f"{scenario} over {bus} failed: {proc.stderr[-500:]}")
@@ -48,9 +51,10 @@ def main() -> None:
             t_p99 = max(v["T"]["p99"] for v in m["vessels"].values())
             rows.append(("paper-test-1", len(m["vessels"]), bus, m["sim_time"], loop, total, m["sim_time"] / loop, t_p99))
         for scenario in ("fleet-10.toml", "fleet-30.toml"):
-            m, total = run(scenario, "zenoh", Path(tmp) / scenario)
-            t_p99 = max(v["T"]["p99"] for v in m["vessels"].values())
-            rows.append((scenario[:-5], len(m["vessels"]), "zenoh", m["sim_time"], m["wall_time"], total, m["sim_time"] / m["wall_time"], t_p99))
+            for topology in ("peer", "router"):
+                m, total = run(scenario, "zenoh", Path(tmp) / f"{scenario}-{topology}", topology)
+                t_p99 = max(v["T"]["p99"] for v in m["vessels"].values())
+                rows.append((scenario[:-5], len(m["vessels"]), f"zenoh ({topology})", m["sim_time"], m["wall_time"], total, m["sim_time"] / m["wall_time"], t_p99))
     print("| scenario | vessels | bus | sim time (s) | loop wall (s) | total wall (s) | speed factor | T p99 (ms) |")
     print("|---|---:|---|---:|---:|---:|---:|---:|")
     for name, n, bus, sim, loop, total, factor, tp in rows:

@@ -112,7 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             from fleet.launcher import run_zenoh
 
-            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz)
+            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz, topology=args.topology)
     except KeyboardInterrupt:
         progress.close()
         print("fleet: interrupted; every node stopped", file=sys.stderr)
@@ -175,6 +175,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="SCALE")
     run.add_argument("--viz", choices=("none", "spawn", "web", "rrd"), default="none")
     run.add_argument("--seed", type=int)
+    run.add_argument("--topology", choices=("peer", "router"), default="peer", help="Zenoh: peers linked to each other (default), or clients of a router")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value")
     run.set_defaults(func=cmd_run)
 

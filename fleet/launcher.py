@@ -170,18 +170,31 @@ def stop_all(children: list[Child], grace: float = STOP_GRACE) -> None:
         ch.proc.wait()
 
 
-def plan_children(scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict) -> list[Child]:
-    """The processes of a run on this machine: the simulator listens, the others connect to it."""
+def plan_children(
+    scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer"
+) -> tuple[list[Child], list[str]]:
+    """The processes of a run on this machine, and the bus options of the other nodes.
+
+    peer: the simulator listens and every other node connects to it as a peer (they then
+    link to one another directly); router: a `fleet router` listens and every node is its
+    client, so a publication leaves each process once and the router fans it out.
+    """
     endpoint = f"tcp/127.0.0.1:{port}"
-    common = ["--run", run_name, "--connect", endpoint]
-    sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--listen", endpoint, "--meta", json.dumps(meta)]
+    sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
+    children: list[Child] = []
+    if topology == "router":
+        children.append(Child("router", node_argv("fleet.cli", "router", "--listen", endpoint), critical=True))
+        bus_args = ["--connect", endpoint, "--mode", "client"]
+        sim_args += bus_args
+    else:
+        bus_args = ["--connect", endpoint]
+        sim_args += ["--listen", endpoint]
     if realtime:
         sim_args += ["--realtime", str(realtime)]
-    children = [
-        Child(sim_node.NAME, node_argv("world_sim.main", *sim_args), critical=True),
-        Child(obstacle_node.NAME, node_argv("world_sim.obstacle_main", *common), critical=True),
-    ]
-    return children
+    common = ["--run", run_name, *bus_args]
+    children.insert(0, Child(sim_node.NAME, node_argv("world_sim.main", *sim_args), critical=True))
+    children.append(Child(obstacle_node.NAME, node_argv("world_sim.obstacle_main", *common), critical=True))
+    return children, common
 
 
 def run_zenoh(
@@ -193,6 +206,7 @@ def run_zenoh(
     run_name: str | None = None,
     startup_timeout: float = 60.0,
     extra_children: list[Child] | None = None,
+    topology: str = "peer",
 ) -> dict:
     """Run every node as its own OS process over Zenoh on this machine; return metrics.
 
@@ -209,8 +223,7 @@ def run_zenoh(
     scenario_file.write_text(scenario.text)
     port = zenoh_bus.free_port()
     meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
-    children = plan_children(scenario_file, name, out_dir, port, realtime, meta)
-    common = ["--run", name, "--connect", f"tcp/127.0.0.1:{port}"]
+    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology)
     for v in scenario.vessels:
         args = ["--id", v.id, *common] + (["--realtime"] if realtime else [])
         children.append(Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *args)))
@@ -219,7 +232,8 @@ def run_zenoh(
     if viz != "none":
         from fleet import viz as viz_node
 
-        viz_args = ["--mode", viz, "--out", str(out_dir), *common]
+        viz_bus = [a if a != "--mode" else "--session-mode" for a in common]  # the viz's --mode is its viewer
+        viz_args = ["--mode", viz, "--out", str(out_dir), *viz_bus]
         if viz == "web":
             grpc_port, web_port = viz_node.free_port(), viz_node.free_port()
             viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
