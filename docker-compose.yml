@@ -10,12 +10,11 @@
 # simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
 # would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
 #
-# Topology: world-sim is the hub (it listens on 7447; every other node is a Zenoh peer that
-# connects to tcp/world-sim:7447). Gossip tells each peer the others' addresses and they link
-# directly, so the hub is only the meeting point and never relays peer-to-peer traffic. That
-# is the topology `fleet run` uses on one host; a separate router service would add a
-# container and, for clients, a hop, and buys nothing while every container can reach every
-# other. Use `fleet router` + `--mode client` across NATs and firewalls (docs/deploy.md).
+# Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
+# (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one
+# container off (docker network disconnect) then takes down that container's link only;
+# with peers meshed to one another (the topology `fleet run` uses on one host) a cut peer
+# also stalled the others' sends to it, and a second agent's token dropped with it.
 # Multicast scouting is off in the code (fleet/zenoh_bus.py), so nothing leaves the network.
 #
 # Variables (environment or an .env file next to this one):
@@ -53,6 +52,11 @@ x-node: &node
     FLEET_NETEM_METHOD: ${FLEET_NETEM_METHOD:-auto}
 
 services:
+  router:
+    <<: *node
+    hostname: router
+    command: fleet router --listen tcp/0.0.0.0:7447 --until-done ${FLEET_RUN:-paper-test-1}
+
   world-sim:
     <<: *node
     build:
@@ -61,10 +65,11 @@ services:
       args:
         BASE: ${FLEET_BASE:-python:3.11-slim}
     hostname: world-sim
+    depends_on: [router]
     command: >-
       world-sim --scenario /scenarios/${FLEET_SCENARIO:-paper-test-1.toml}
       --run ${FLEET_RUN:-paper-test-1} --out /runs/${FLEET_RUN:-paper-test-1}
-      --listen tcp/0.0.0.0:7447 ${FLEET_SIM_ARGS:-}
+      --mode client --connect tcp/router:7447 ${FLEET_SIM_ARGS:-}
     volumes:
       - ./scenarios:/scenarios:ro
       - ./runs/compose:/runs
@@ -73,7 +78,7 @@ services:
     <<: *node
     hostname: obstacle-gen
     depends_on: [world-sim]
-    command: obstacle-gen --run ${FLEET_RUN:-paper-test-1} --connect tcp/world-sim:7447
+    command: obstacle-gen --run ${FLEET_RUN:-paper-test-1} --mode client --connect tcp/router:7447
 
   leader:
     <<: *node
@@ -81,7 +86,7 @@ services:
     depends_on: [world-sim]
     command: >-
       vessel-agent --id leader --run ${FLEET_RUN:-paper-test-1}
-      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+      --mode client --connect tcp/router:7447 ${FLEET_AGENT_ARGS:-}
 
   follower1:
     <<: *node
@@ -89,7 +94,7 @@ services:
     depends_on: [world-sim]
     command: >-
       vessel-agent --id follower1 --run ${FLEET_RUN:-paper-test-1}
-      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+      --mode client --connect tcp/router:7447 ${FLEET_AGENT_ARGS:-}
 
   follower2:
     <<: *node
@@ -97,7 +102,7 @@ services:
     depends_on: [world-sim]
     command: >-
       vessel-agent --id follower2 --run ${FLEET_RUN:-paper-test-1}
-      --connect tcp/world-sim:7447 ${FLEET_AGENT_ARGS:-}
+      --mode client --connect tcp/router:7447 ${FLEET_AGENT_ARGS:-}
 
   viz:
     <<: *node
@@ -112,7 +117,7 @@ services:
     depends_on: [world-sim]
     command: >-
       python -m fleet.viz --mode web --run ${FLEET_RUN:-paper-test-1}
-      --connect tcp/world-sim:7447 --web-port 9090 --viewer-port 9876
+      --session-mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
       --linger ${FLEET_VIZ_LINGER:-120} ${FLEET_VIZ_ARGS:-}
     networks: [fleet, viz-public]
     ports:

@@ -137,7 +137,10 @@ def cmd_router(args: argparse.Namespace) -> int:
     shell.install_signals()
     print(f"fleet router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
     try:
-        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config)
+        from fleet.messages import Keys
+
+        until = Keys(args.until_done).alive("world-sim", "*") if args.until_done else None
+        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until)
     except shell.Stop:
         stop.set()
     return EXIT_OK
@@ -197,6 +200,7 @@ def parser() -> argparse.ArgumentParser:
     router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")
     router.add_argument("--zenoh-config", metavar="FILE")
+    router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone")
     router.set_defaults(func=cmd_router)
     return ap
 

@@ -319,14 +319,31 @@ def run_router(
     config_file: str | None = None,
     lease_ms: int = 1000,
     poll: float = 0.2,
+    until_gone: str | None = None,
 ) -> None:
     """Run a router until stop_event is set (`fleet router`); always closes the session.
+
+    until_gone: a liveliness key expression; the router also stops once a token matching
+    it has appeared and gone (`fleet router --until-done RUN`: when the run's simulator ends).
 
     Waits in short slices so that a signal handler raising in the main thread is honoured.
     """
     session = router(listen, config_file, lease_ms)
+    watcher = None
     try:
+        if until_gone:
+            seen = threading.Event()
+
+            def on_change(sample: zenoh.Sample) -> None:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    seen.set()
+                elif seen.is_set():
+                    stop_event.set()  # the node it was waiting for has come and gone
+
+            watcher = session.liveliness().declare_subscriber(until_gone, on_change, history=True)
         while not stop_event.wait(poll):
             pass
     finally:
+        if watcher is not None:
+            watcher.undeclare()
         session.close()
