@@ -112,7 +112,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             from fleet.launcher import run_zenoh
 
-            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz, topology=args.topology)
+            topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
+            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz, topology=topology)
     except KeyboardInterrupt:
         progress.close()
         print("fleet: interrupted; every node stopped", file=sys.stderr)
@@ -178,7 +179,12 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="SCALE")
     run.add_argument("--viz", choices=("none", "spawn", "web", "rrd"), default="none")
     run.add_argument("--seed", type=int)
-    run.add_argument("--topology", choices=("peer", "router"), default="peer", help="Zenoh: peers linked to each other (default), or clients of a router")
+    run.add_argument(
+        "--topology",
+        choices=("auto", "peer", "router"),
+        default="auto",
+        help="Zenoh: peers linked to each other, or clients of a router; auto: router above 10 vessels",
+    )
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value")
     run.set_defaults(func=cmd_run)
 
