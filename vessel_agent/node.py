@@ -64,6 +64,7 @@ class Agent:
         self.paused = False
         self.leader: str | None = None
         self.sim_lost_at: float | None = None
+        self.heard_nodes: set[str] = set()  # other nodes whose tokens reach this one (obstacle-gen)
 
     def start(self) -> None:
         k = self.keys
@@ -73,6 +74,7 @@ class Agent:
         self.bus.subscribe(f"{k.root}/vessel/*/report", messages.Report, self.inbox.handler("report"))
         self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("peer", (key.rsplit("/", 1)[-1], alive)))
         self.bus.watch(k.alive("world-sim", "*"), lambda key, alive: self.inbox.put("sim", alive))
+        self.bus.watch(k.alive("obstacle-gen", "*"), lambda key, alive: self.inbox.put("node", ("obstacle-gen", alive)))
         self.warm_up()
         self.bus.token(k.alive("agent", self.id))
         self.announce()
@@ -137,6 +139,10 @@ class Agent:
             peer, up = msg  # type: ignore[misc]
             (self.alive_peers.add if up else self.alive_peers.discard)(peer)
             self.announce()
+        elif tag == "node":
+            node, up = msg  # type: ignore[misc]
+            (self.heard_nodes.add if up else self.heard_nodes.discard)(node)
+            self.announce()
         elif tag == "sim":
             # A node that was frozen sees every token vanish when it thaws, the simulator's
             # too, until its links are back: only a simulator gone for a while ends the agent.
@@ -149,7 +155,8 @@ class Agent:
         """Tell the simulator which agents this one can hear: over Zenoh, a peer is heard
         once the direct link that carried its token is up, so the simulator lets a
         (re)joining agent in only when it hears every live agent."""
-        self.bus.publish(self.keys.events, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": sorted(self.alive_peers)}))
+        hears = sorted(self.alive_peers | self.heard_nodes)
+        self.bus.publish(self.keys.events, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": hears}))
 
     def control(self, what: str) -> bool:
         """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""

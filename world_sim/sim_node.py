@@ -120,7 +120,10 @@ class Simulator:
         """Whether an agent and every other live agent hear each other (their links are up:
         over Zenoh peers do not relay, and a link's declarations come before its tokens)."""
         others = self.alive - {vessel}
-        return others <= self.hears.get(vessel, set()) and all(vessel in self.hears.get(o, set()) for o in others)
+        hears = self.hears.get(vessel, set())
+        if self.obstacle_gen_alive and "obstacle-gen" not in hears:
+            return False  # its obstacle reports come over a link of their own
+        return others <= hears and all(vessel in self.hears.get(o, set()) for o in others)
 
     def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
         """Wait until an agent's liveliness is as wanted (a fault has taken effect); one
