@@ -209,8 +209,13 @@ class Agent:
 
     def decide(self, k: int) -> None:
         if self.last_decided is not None and k > self.last_decided + 1:
+            # Rejoining: what it held from before the gap is dropped, but not the reports of
+            # tick k or later that faster peers may have sent already (they are owed to the
+            # next decision, whatever the order of arrival).
             self.counters["rejoins"] += 1
-            self.reports.clear()
+            for by_tick in self.reports.values():
+                for j in [j for j in by_tick if j < k]:
+                    del by_tick[j]
         self.counters["skipped_ticks"] += k - (0 if self.last_decided is None else self.last_decided + 1)
         snap = self.snapshot(k)
         if snap.leader_id != self.leader and self.leader is not None:
