@@ -11,7 +11,7 @@ import logging
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable
 from types import FrameType
 
 from fleet import scenario as scenario_io
@@ -70,7 +70,7 @@ def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:
     raise SystemExit(f"no scenario served on {key} within {timeout:.0f} s: is the simulator of run {run!r} reachable?")
 
 
-def main_guard(body: callable, argv: Sequence[str] | None = None) -> int:  # type: ignore[valid-type]
+def main_guard(body: Callable[[], None]) -> int:
     """Run a shell's body: exit 0 on Stop, 2 on a bad scenario, never a traceback for either."""
     install_signals()
     try:

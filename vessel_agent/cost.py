@@ -161,7 +161,7 @@ def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, infl
         if not blocking.any():
             return aim
         m = int(np.flatnonzero(blocking)[np.argmin(along[blocking])])
-        centre, grown = circles[m, :2], radius[m] * 1.05
+        grown = radius[m] * 1.05
         d = float(dist[m])
         bearing = float(np.arctan2(rel[m, 1], rel[m, 0]))
         half = float(np.arcsin(min(1.0, grown / d)))
@@ -169,5 +169,4 @@ def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, infl
         sides = [bearing + half, bearing - half]
         pick = min(sides, key=lambda a: abs(np.angle(np.exp(1j * (a - course)))))
         aim = position + reach_t * np.array([np.cos(pick), np.sin(pick)])
-        del centre
     return aim

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fleet import geometry
-from fleet.metrics import COLUMNS  # noqa: F401  (the order of a row)
 from fleet.model import PSI, N, R, U, V, X, Y, course, initial_state, speed
 from fleet.params import Scenario
 from vessel_agent import formation
@@ -76,7 +75,8 @@ class World:
         return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], course(lead))
 
     def record(self, obstacles: np.ndarray, targets: dict[str, tuple[float, float]]) -> None:
-        """Append this tick's rows (t then vessel order) and update the goals."""
+        """Append this tick's rows (t then vessel order; columns as `fleet.metrics.COLUMNS`)
+        and update the goals."""
         d_r = self.scenario.controller.safety_range
         circles = geometry.move(obstacles, 0.0)
         for vessel in sorted(self.ids):
