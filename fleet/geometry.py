@@ -22,17 +22,6 @@ def clearance(points: np.ndarray, circles: np.ndarray) -> np.ndarray:
     return (d - circles[None, :, 2]).min(axis=1)
 
 
-def nearest(points: np.ndarray, circles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Clearance to the nearest circle and that circle's index: (P,), (P,) (-1 if none)."""
-    points = np.atleast_2d(points)
-    if len(circles) == 0:
-        return np.full(points.shape[0], np.inf), np.full(points.shape[0], -1)
-    d = np.hypot(points[:, None, 0] - circles[None, :, 0], points[:, None, 1] - circles[None, :, 1])
-    edge = d - circles[None, :, 2]
-    idx = edge.argmin(axis=1)
-    return edge[np.arange(len(points)), idx], idx
-
-
 def move(obstacles: np.ndarray, dt: float | np.ndarray) -> np.ndarray:
     """Obstacle circles after dt seconds of constant velocity.
 
@@ -48,16 +37,6 @@ def move(obstacles: np.ndarray, dt: float | np.ndarray) -> np.ndarray:
     out[:, :, 0] += obstacles[None, :, 3] * dt_arr[:, None]
     out[:, :, 1] += obstacles[None, :, 4] * dt_arr[:, None]
     return out
-
-
-def pairwise_separation(positions: np.ndarray) -> tuple[float, tuple[int, int]]:
-    """Smallest centre distance between two of N vessels and the pair: (N, 2) -> m, (a, b)."""
-    if len(positions) < 2:
-        return float("inf"), (-1, -1)
-    d = np.hypot(positions[:, None, 0] - positions[None, :, 0], positions[:, None, 1] - positions[None, :, 1])
-    d[np.diag_indices(len(positions))] = np.inf
-    a, b = np.unravel_index(np.argmin(d), d.shape)
-    return float(d[a, b]), (int(min(a, b)), int(max(a, b)))
 
 
 def resample_track(times: np.ndarray, track: np.ndarray, at: np.ndarray) -> np.ndarray:

@@ -289,6 +289,11 @@ class Keys:
         return f"{self.root}/events"
 
     @property
+    def links(self) -> str:
+        """Which nodes each agent hears (the simulator's join check), apart from `events`."""
+        return f"{self.root}/links"
+
+    @property
     def stats(self) -> str:
         return f"{self.root}/stats"
 

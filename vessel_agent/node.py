@@ -156,7 +156,7 @@ class Agent:
         once the direct link that carried its token is up, so the simulator lets a
         (re)joining agent in only when it hears every live agent."""
         hears = sorted(self.alive_peers | self.heard_nodes)
-        self.bus.publish(self.keys.events, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": hears}))
+        self.bus.publish(self.keys.links, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": hears}))
 
     def control(self, what: str) -> bool:
         """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""

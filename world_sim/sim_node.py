@@ -69,6 +69,7 @@ class Simulator:
         self.bus.subscribe(k.obstacles, messages.Obstacles, self.inbox.handler("obstacles"))
         self.bus.subscribe(k.stats, messages.Stats, self.inbox.handler("stats"))
         self.bus.subscribe(k.events, messages.Event, self.inbox.handler("event"))
+        self.bus.subscribe(k.links, messages.Event, self.inbox.handler("links"))
         self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("agent", (key.rsplit("/", 1)[-1], alive)))
         self.bus.watch(k.alive("obstacle-gen", "*"), lambda key, alive: self.inbox.put("obstacle-gen", alive))
         self.bus.serve(k.scenario, self.scenario.text.encode())
@@ -95,7 +96,7 @@ class Simulator:
             self.obstacle_gen_alive = bool(msg)
         elif tag == "stats":
             self.stats[msg.name] = msg  # type: ignore[attr-defined]
-        elif tag == "event" and msg.kind == "agent_ready":  # type: ignore[attr-defined]
+        elif tag == "links":
             hears = msg.data.get("hears", [])  # type: ignore[attr-defined]
             if isinstance(hears, list):
                 self.hears[str(msg.data.get("vessel"))] = {str(h) for h in hears}  # type: ignore[attr-defined]
