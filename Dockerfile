@@ -12,7 +12,7 @@
 # Never --pull: with the local base there is no registry to pull from.
 #
 # Targets: `node` (no rerun: what every simulation node runs) and `viz` (node + rerun-sdk,
-# for `python -m fleet.viz`). Written for the classic builder and BuildKit alike (no
+# for `python -m fleet.viewer.viz`). Written for the classic builder and BuildKit alike (no
 # `# syntax=` line: that would pull a frontend image; no RUN --mount). The legacy builder
 # builds every stage up to the target in file order, so `viz` stays last.
 
@@ -68,7 +68,7 @@ COPY scenarios/ /opt/fleet/scenarios/
 # in-memory bus: a node then only loads machine code (numba recompiles once if the CPU it
 # runs on differs from the build machine's). World-writable, so `user:` works too.
 RUN mkdir -p "$NUMBA_CACHE_DIR" \
- && python -c "import fleet.kernels as k; assert k.AVAILABLE, k.REASON" \
+ && python -c "import fleet.core.kernels as k; assert k.AVAILABLE, k.REASON" \
  && fleet run /opt/fleet/scenarios/paper-test-1.toml --bus memory --out /tmp/warm >/dev/null 2>&1 \
  && python -c "import json; m = json.load(open('/tmp/warm/metrics.json')); assert m['completed'], m; print('warm run: completed at', m['sim_time'], 's sim')" \
  && rm -rf /tmp/warm \
@@ -99,4 +99,4 @@ WORKDIR /opt/fleet
 # Rerun web viewer (HTTP) and the gRPC port the viewer reads from.
 EXPOSE 9090 9876
 ENTRYPOINT ["/usr/local/bin/fleet-entrypoint"]
-CMD ["python", "-m", "fleet.viz", "--help"]
+CMD ["python", "-m", "fleet.viewer.viz", "--help"]

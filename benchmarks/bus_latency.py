@@ -1,4 +1,4 @@
-"""Round-trip latency of `fleet.zenoh_bus.ZenohBus` between two OS processes on loopback.
+"""Round-trip latency of `fleet.wire.zenoh_bus.ZenohBus` between two OS processes on loopback.
 
 This process listens on a free port and publishes a ~600 B `messages.Report`; an echo
 process (a fresh interpreter, this file with ``--echo``) connects to it, receives the
@@ -9,8 +9,8 @@ one (lockstep), so this is latency, not throughput.
 
 Variants (`VARIANTS`): the publishers' ``priority`` and ``express`` (sent at once, not
 batched), interleaved round trip by round trip so that they share the machine's load; and
-``via_router`` (both ends clients of a `fleet.zenoh_bus.router` in a third process,
-instead of peer to peer). `fleet.zenoh_bus` uses REAL_TIME + express for the lockstep keys.
+``via_router`` (both ends clients of a `fleet.wire.zenoh_bus.router` in a third process,
+instead of peer to peer). `fleet.wire.zenoh_bus` uses REAL_TIME + express for the lockstep keys.
 
 Measured (2 cores, other work running, load 4-6; n = 1000 per variant), p50 / p99 µs:
 peer-peer REAL_TIME+express 280-500 / 1000-4000; REAL_TIME without express 400-1200
@@ -70,7 +70,7 @@ def _qos(key: str) -> dict[str, Any]:
 def _report(sender: str, k: int):  # noqa: ANN202
     import numpy as np
 
-    from fleet import messages
+    from fleet.wire import messages
 
     return messages.Report(
         sender=sender, k=k, t=0.5 * k, role="follower", x=1.0, y=2.0, course=0.3, speed=2.0, n=800.0,
@@ -81,7 +81,7 @@ def _report(sender: str, k: int):  # noqa: ANN202
 def _echo(conf: dict[str, Any]) -> None:
     import dataclasses
 
-    from fleet import messages, zenoh_bus
+    from fleet.wire import messages, zenoh_bus
 
     bus = zenoh_bus.ZenohBus("echo", zenoh_bus.config(**conf), qos=_qos)
     inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
@@ -104,11 +104,11 @@ def round_trip_latency(n: int = 500, via_router: bool = False, warmup: int = 50)
 
     Returns {"bytes": ..., "via_router": ..., "n": ..., variant: {"p50_us", "p99_us",
     "mean_us", "max_us"}} for each of `VARIANTS`; "p50_us"/"p99_us" at the top level are
-    those of what `fleet.zenoh_bus` uses for lockstep keys (REAL_TIME, express).
+    those of what `fleet.wire.zenoh_bus` uses for lockstep keys (REAL_TIME, express).
     """
     import numpy as np
 
-    from fleet import messages, zenoh_bus
+    from fleet.wire import messages, zenoh_bus
 
     endpoint = f"tcp/127.0.0.1:{zenoh_bus.free_port()}"
     procs: list[subprocess.Popen] = []
@@ -174,7 +174,7 @@ def round_trip_latency(n: int = 500, via_router: bool = False, warmup: int = 50)
 def _router(endpoint: str) -> None:
     import signal
 
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -36,7 +36,7 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
     """States (9,), obstacles (M, 5) and peers for the benchmark, seeded."""
     import numpy as np
 
-    from fleet.model import initial_state
+    from fleet.core.model import initial_state
     from vessel_agent.cas import Peer
 
     rng = np.random.default_rng(seed)
@@ -69,9 +69,9 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
     t_start = time.perf_counter()
     import numpy as np
 
-    from fleet import kernels
-    from fleet.model import rollout
-    from fleet.params import Controller, VesselModel
+    from fleet.core import kernels
+    from fleet.core.model import rollout
+    from fleet.core.params import Controller, VesselModel
     from vessel_agent import control_set
     from vessel_agent.cas import decide
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet import geometry
-from fleet.model import X, Y, rollout, steady_surge
-from fleet.params import Controller, VesselModel
+from fleet.core import geometry
+from fleet.core.model import X, Y, rollout, steady_surge
+from fleet.core.params import Controller, VesselModel
 from vessel_agent import control_set, cost
 
 

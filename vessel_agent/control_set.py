@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleet.params import Controller, VesselModel
+from fleet.core.params import Controller, VesselModel
 
 
 def axis(centre: float, rate: float, interval: float, step: float, low: float, high: float) -> np.ndarray:

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleet import kernels
-from fleet.model import PSI, U, V, X, Y, stop_distance
-from fleet.params import VesselModel
+from fleet.core import kernels
+from fleet.core.model import PSI, U, V, X, Y, stop_distance
+from fleet.core.params import VesselModel
 
 
 def attainability(traj: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -46,7 +46,7 @@ def safety(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray, d_r: float, 
 
 def _min_edge_numpy(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """Least centre distance minus radius along each rollout: the reference for
-    `fleet.kernels.min_edge`. (K, S+1, 9), (S+1, M, 2), (M,) -> (K,) m."""
+    `fleet.core.kernels.min_edge`. (K, S+1, 9), (S+1, M, 2), (M,) -> (K,) m."""
     dx = traj[:, :, None, X] - tracks[None, :, :, 0]
     dy = traj[:, :, None, Y] - tracks[None, :, :, 1]
     edge = np.sqrt(dx * dx + dy * dy) - radii[None, None, :]

@@ -6,7 +6,7 @@ import argparse
 import logging
 from collections.abc import Sequence
 
-from fleet import shell
+from fleet.runtime import shell
 from vessel_agent import node
 
 DESCRIPTION = """One vessel's agent: its CAS (leader) or FCAS (follower), deciding every control tick.

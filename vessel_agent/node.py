@@ -2,7 +2,7 @@
 
 Lockstep (ARCHITECTURE.md): deciding tick k, the agent waits for its own state of tick k,
 the obstacle report of tick k and the tick-(k-1) report of every peer that the simulator
-listed as alive at both k-1 and k; the fault layer (`fleet.faults`) then decides which of
+listed as alive at both k-1 and k; the fault layer (`fleet.wire.faults`) then decides which of
 those reports were lost and when the others became visible, and the pilot uses the newest
 visible report of each peer no newer than k-1. What arrives first never changes a
 decision, so a run is a pure function of its scenario and seed, faults included.
@@ -25,11 +25,11 @@ from collections import Counter
 
 import numpy as np
 
-from fleet import messages
-from fleet.bus import Bus, Inbox
-from fleet.faults import Fate, FaultLayer
-from fleet.model import course, speed
-from fleet.params import Scenario
+from fleet.core.model import course, speed
+from fleet.core.params import Scenario
+from fleet.wire import messages
+from fleet.wire.bus import Bus, Inbox
+from fleet.wire.faults import Fate, FaultLayer
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fleet import geometry
-from fleet.model import X, Y, rollout
-from fleet.model import course as course_of
-from fleet.params import Controller, Scenario, Slot, Task, Vessel
+from fleet.core import geometry
+from fleet.core.model import X, Y, rollout
+from fleet.core.model import course as course_of
+from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
 

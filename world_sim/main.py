@@ -8,8 +8,8 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-from fleet import scenario as scenario_io
-from fleet import shell
+from fleet.config import scenario as scenario_io
+from fleet.runtime import shell
 from world_sim import sim_node
 
 DESCRIPTION = """The world simulator of a fleet run: plant physics, the clock, collisions, the run directory.

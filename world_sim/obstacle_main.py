@@ -6,7 +6,7 @@ import argparse
 import logging
 from collections.abc import Sequence
 
-from fleet import shell
+from fleet.runtime import shell
 from world_sim import obstacle_node
 
 DESCRIPTION = """The obstacle generator of a fleet run: static field, map, moving obstacles.

@@ -6,9 +6,9 @@ import os
 import socket
 import time
 
-from fleet import messages
-from fleet.bus import Bus, Inbox
-from fleet.params import Scenario
+from fleet.core.params import Scenario
+from fleet.wire import messages
+from fleet.wire.bus import Bus, Inbox
 from world_sim import obstacles
 
 NAME = "obstacle-gen"

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.params import Scenario
+from fleet.core.params import Scenario
 
 _FIELD_STREAM = 1  # the random field's stream, independent of the comms streams
 

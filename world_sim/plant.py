@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleet.model import X, Y, rollout
-from fleet.params import VesselModel
+from fleet.core.model import X, Y, rollout
+from fleet.core.params import VesselModel
 
 
 def effective_command(command: tuple[float, float], age: float, timeout: float) -> tuple[float, float]:

@@ -16,10 +16,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from fleet import messages, rundir
-from fleet.bus import Bus, Inbox
-from fleet.params import Scenario
-from vessel_agent import formation
+from fleet.core import formation
+from fleet.core.params import Scenario
+from fleet.wire import messages
+from fleet.wire.bus import Bus, Inbox
+from world_sim import rundir
 from world_sim.world import World
 
 log = logging.getLogger(__name__)

@@ -10,10 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet import geometry
-from fleet.model import PSI, N, R, U, V, X, Y, course, initial_state, speed
-from fleet.params import Scenario
-from vessel_agent import formation
+from fleet.core import formation, geometry
+from fleet.core.model import PSI, N, R, U, V, X, Y, course, initial_state, speed
+from fleet.core.params import Scenario
 from world_sim import plant
 
 
@@ -75,7 +74,7 @@ class World:
         return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], course(lead))
 
     def record(self, obstacles: np.ndarray, targets: dict[str, tuple[float, float]]) -> None:
-        """Append this tick's rows (t then vessel order; columns as `fleet.metrics.COLUMNS`)
+        """Append this tick's rows (t then vessel order; columns as `fleet.core.metrics.COLUMNS`)
         and update the goals."""
         d_r = self.scenario.controller.safety_range
         circles = geometry.move(obstacles, 0.0)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from fleet import scenario as scenario_io
-from fleet.launcher import run_memory
+from fleet.config import scenario as scenario_io
+from fleet.tools.launcher import run_memory
 
 ROOT = Path(__file__).resolve().parents[2]
 TEST_ONE = ROOT / "scenarios" / "paper-test-1.toml"

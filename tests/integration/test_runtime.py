@@ -11,9 +11,9 @@ import sys
 import time
 from pathlib import Path
 
-from fleet import messages
-from fleet import scenario as scenario_io
-from fleet.launcher import run_memory
+from fleet.config import scenario as scenario_io
+from fleet.tools.launcher import run_memory
+from fleet.wire import messages
 
 from .procs import children, matching, wait_for
 
@@ -51,7 +51,7 @@ def test_test_one_over_zenoh_matches_the_memory_bus(tmp_path):
 
 
 def test_nodes_started_by_hand_with_a_router(tmp_path):
-    from fleet.zenoh_bus import free_port
+    from fleet.wire.zenoh_bus import free_port
 
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -149,7 +149,7 @@ def garbage(rng: random.Random, key: str) -> list[bytes]:
 
 
 def test_fuzzed_payloads_on_every_key_crash_nothing(tmp_path):
-    from fleet.zenoh_bus import ZenohBus, config
+    from fleet.wire.zenoh_bus import ZenohBus, config
 
     proc, out = start_realtime_run(tmp_path, scale="25")
     run = run_name(proc)

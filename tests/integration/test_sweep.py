@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from fleet import sweep
+from fleet.tools import sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 TEST_ONE = ROOT / "scenarios" / "paper-test-1.toml"

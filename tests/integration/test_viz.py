@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fleet import scenario as scenario_io
-from fleet import viz
-from fleet.bus import Hub, MemoryBus
-from fleet.messages import Keys
-from fleet.params import Scenario
+from fleet.config import scenario as scenario_io
+from fleet.core.params import Scenario
+from fleet.viewer import viz
+from fleet.wire.bus import Hub, MemoryBus
+from fleet.wire.messages import Keys
 from vessel_agent import node as agent_node
 from world_sim import obstacle_node, obstacles, sim_node
 
@@ -149,7 +149,7 @@ def test_plans_read_back_for_the_report(recorded: tuple[Scenario, Path, dict, fl
 
 
 def test_report_uses_the_recording(recorded: tuple[Scenario, Path, dict, float]) -> None:
-    from fleet.report import report
+    from fleet.tools.report import report
 
     _, out, _, _ = recorded
     text = report(out).read_text()
@@ -197,7 +197,7 @@ def test_bad_mode_and_rrd_without_a_directory_are_refused() -> None:
 
 
 def test_python_m_fleet_viz_help() -> None:
-    out = subprocess.run([sys.executable, "-m", "fleet.viz", "--help"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    out = subprocess.run([sys.executable, "-m", "fleet.viewer.viz", "--help"], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0
     assert "--mode {spawn,web,rrd}" in out.stdout and "--connect" in out.stdout and "--session-mode" in out.stdout
 

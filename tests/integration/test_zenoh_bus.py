@@ -1,4 +1,4 @@
-"""`fleet.zenoh_bus.ZenohBus` across real OS processes on loopback.
+"""`fleet.wire.zenoh_bus.ZenohBus` across real OS processes on loopback.
 
 Every remote end is a fresh interpreter running this file as a script (``python
 test_zenoh_bus.py child NAME CONFIG_JSON``; never a fork after `zenoh.open`). The child
@@ -27,7 +27,7 @@ import pytest
 zenoh = pytest.importorskip("zenoh")
 
 from fleet import messages  # noqa: E402
-from fleet.messages import Keys  # noqa: E402
+from fleet.wire.messages import Keys  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve()
@@ -66,7 +66,7 @@ EXPECT = {"report": messages.Report, "tick": messages.Tick, "none": None}
 
 def child_main(name: str, conf_json: str) -> None:
     """A ZenohBus driven by JSON lines on stdin; events as JSON lines on stdout."""
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     out_lock = threading.Lock()
 
@@ -202,7 +202,7 @@ def spawn():
 
 @pytest.fixture
 def endpoint() -> str:
-    from fleet.zenoh_bus import free_port
+    from fleet.wire.zenoh_bus import free_port
 
     return f"tcp/127.0.0.1:{free_port()}"
 
@@ -210,7 +210,7 @@ def endpoint() -> str:
 @pytest.fixture
 def bus_at(endpoint):
     """This process's ZenohBus listening on `endpoint` (the hub), closed after the test."""
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     buses = []
 
@@ -261,7 +261,7 @@ def alive_state(events: list[tuple[str, bool]], key: str) -> bool | None:
 
 
 def test_config_overrides_and_file(tmp_path):
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     conf = zenoh_bus.config("peer", connect=["tcp/127.0.0.1:7447"], lease_ms=750)
     assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
@@ -404,7 +404,7 @@ def test_query_and_serve_across_processes(spawn, bus_at, endpoint):
 
     # The other way round, and serving a key again replaces its payload. A queryable's
     # declaration reaches the other process asynchronously, and a query that meets no
-    # queryable returns None at once: poll, as `fleet.shell.fetch_scenario` does.
+    # queryable returns None at once: poll, as `fleet.runtime.shell.fetch_scenario` does.
     child.do("serve", key=keys.root + "/child", hex=b"one".hex())
     child.do("serve", key=keys.root + "/child", hex=b"two".hex())
     deadline = time.monotonic() + TIMEOUT
@@ -448,7 +448,7 @@ def test_three_processes_peers_reach_each_other(spawn, endpoint):
 
 def test_clients_through_a_router(spawn, endpoint):
     """`fleet router`'s topology: clients wait for the router, data goes through it."""
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     code = (
         "import signal, threading\n"
@@ -481,7 +481,7 @@ def test_clients_through_a_router(spawn, endpoint):
 
 
 def test_close_is_idempotent_and_publish_after_close_is_a_no_op(endpoint):
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     with zenoh_bus.ZenohBus("solo", zenoh_bus.config(listen=[endpoint])) as bus:
         bus.subscribe("fleet/x/**", None, lambda m: None)

@@ -17,8 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from fleet import kernels, model
-from fleet.params import VesselModel
+from fleet.core import kernels, model
+from fleet.core.params import VesselModel
 from vessel_agent import cost
 
 P = VesselModel()

@@ -89,10 +89,10 @@ def test_per_link_loss(run_scenario):
 
 @pytest.mark.parametrize("fault", [PAUSE_F1, "comms.loss=0.3"])
 def test_fault_runs_repeat_exactly(run_scenario, tmp_path, fault):
-    from fleet import scenario as scenario_io
-    from fleet.launcher import run_memory
+    from fleet.config import scenario as scenario_io
+    from fleet.tools.launcher import run_memory
 
-    from .conftest import ROOT
+    from ..conftest import ROOT
 
     _, first = run_scenario("paper-test-1", fault)
     run_memory(scenario_io.load(ROOT / "scenarios" / "paper-test-1.toml", [fault]), tmp_path / "again")

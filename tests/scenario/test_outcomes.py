@@ -44,10 +44,10 @@ def test_untuned_scenarios_are_safe_and_reach_their_goals(run_scenario, name):
 
 
 def test_same_scenario_and_seed_repeat_byte_for_byte(run_scenario):
-    from fleet import scenario as scenario_io
-    from fleet.launcher import run_memory
+    from fleet.config import scenario as scenario_io
+    from fleet.tools.launcher import run_memory
 
-    from .conftest import ROOT
+    from ..conftest import ROOT
 
     first, first_dir = run_scenario("paper-test-2")
     second_dir = first_dir.parent / "again"

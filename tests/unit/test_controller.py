@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from fleet.params import PD, Controller, Slot, Task, VesselModel
+from fleet.core.params import PD, Controller, Slot, Task, VesselModel
 from vessel_agent import control_set, cost, formation
 
 P = VesselModel()

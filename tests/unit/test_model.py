@@ -5,8 +5,8 @@ import math
 import numpy as np
 from numpy.testing import assert_allclose
 
-from fleet.model import PSI, R, U, V, X, Y, initial_state, rollout, steady_surge, steering_angle, stop_distance, thrust
-from fleet.params import VesselModel
+from fleet.core.model import PSI, R, U, V, X, Y, initial_state, rollout, steady_surge, steering_angle, stop_distance, thrust
+from fleet.core.params import VesselModel
 
 P = VesselModel()
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from fleet import report as report_mod
-from fleet import scenario as scenario_io
-from fleet.launcher import run_memory
-from fleet.report import ReportError, report
+from fleet.config import scenario as scenario_io
+from fleet.tools import report as report_mod
+from fleet.tools.launcher import run_memory
+from fleet.tools.report import ReportError, report
 
 pytest.importorskip("matplotlib")
 

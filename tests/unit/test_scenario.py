@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fleet import scenario
-from fleet.params import PD, Comms, Controller, Run, VesselModel
-from fleet.scenario import ScenarioError, dumps, load, loads
+from fleet.config import scenario
+from fleet.config.scenario import ScenarioError, dumps, load, loads
+from fleet.core.params import PD, Comms, Controller, Run, VesselModel
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from fleet.params import Scenario
+from fleet.core.params import Scenario
 
 COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
 OPEN_WATER_QUIET = 30.0  # s with no obstacle within d_r of any vessel (SPEC.md, E_open)

@@ -2,7 +2,7 @@
 
 Units are SI inside the program: angles in radians, thruster speeds in r/min (the paper's
 tables use r/min, and the thrust law is written for r/s internally in `model.py`). The
-scenario file spells degrees as ``*_deg``; `fleet.scenario` converts them on loading.
+scenario file spells degrees as ``*_deg``; `fleet.config.scenario` converts them on loading.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 A bus moves messages between nodes: `publish`, `subscribe`, liveliness tokens and their
 watchers, and a queryable for the scenario. Two implementations share this interface: the
 in-memory one here (every node of a run in one process, for fast deterministic tests) and
-the Zenoh one in `fleet.zenoh_bus`. Both encode and decode every message with the real
+the Zenoh one in `fleet.wire.zenoh_bus`. Both encode and decode every message with the real
 codec, so the in-memory bus tests the wire format too.
 
 Callbacks run on the bus's own thread (Zenoh's, or the publisher's here): they must be
@@ -20,7 +20,7 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
-from fleet import messages
+from fleet.wire import messages
 
 log = logging.getLogger(__name__)
 

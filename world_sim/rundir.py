@@ -7,8 +7,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from fleet import metrics
-from fleet.params import Scenario
+from fleet.core import metrics
+from fleet.core.params import Scenario
 
 
 def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, float]], **extra: Any) -> dict:

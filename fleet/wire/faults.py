@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.params import Comms
+from fleet.core.params import Comms
 
 _COMMS_STREAM = 2  # the random field uses stream 1
 

@@ -14,10 +14,10 @@ import time
 from collections.abc import Callable
 from types import FrameType
 
-from fleet import scenario as scenario_io
-from fleet.bus import Bus
-from fleet.messages import Keys
-from fleet.params import Scenario
+from fleet.config import scenario as scenario_io
+from fleet.core.params import Scenario
+from fleet.wire.bus import Bus
+from fleet.wire.messages import Keys
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ def add_bus_options(ap: argparse.ArgumentParser) -> None:
 
 def open_bus(name: str, args: argparse.Namespace) -> Bus:
     """A Zenoh bus from the shared options (imported here: only shells open sessions)."""
-    from fleet import zenoh_bus
+    from fleet.wire import zenoh_bus
 
     conf = zenoh_bus.config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
     return zenoh_bus.ZenohBus(name, conf)

@@ -1,4 +1,4 @@
-"""Scenario files: TOML in, a validated frozen `fleet.params.Scenario` out.
+"""Scenario files: TOML in, a validated frozen `fleet.core.params.Scenario` out.
 
 The file's layout and defaults are in SPEC.md ("Scenario file (TOML)"). Degrees are spelled
 ``*_deg`` in the file and converted to radians into the field without the suffix. Every
@@ -20,7 +20,7 @@ from datetime import date, datetime, time
 from pathlib import Path
 from typing import Any
 
-from fleet.params import (
+from fleet.core.params import (
     PD,
     Burst,
     Circle,

@@ -9,8 +9,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from fleet import scenario as scenario_io
-from fleet.params import Scenario
+from fleet.config import scenario as scenario_io
+from fleet.core.params import Scenario
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -106,11 +106,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = Progress(sc.run.name)
     try:
         if args.bus == "memory":
-            from fleet.launcher import run_memory
+            from fleet.tools.launcher import run_memory
 
             result = run_memory(sc, out, progress, viz=args.viz)
         else:
-            from fleet.launcher import run_zenoh
+            from fleet.tools.launcher import run_zenoh
 
             topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
             result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz, topology=topology)
@@ -131,14 +131,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_router(args: argparse.Namespace) -> int:
     import threading
 
-    from fleet import shell, zenoh_bus
+    from fleet.runtime import shell
+    from fleet.wire import zenoh_bus
 
     listen = args.listen or ["tcp/0.0.0.0:7447"]
     stop = threading.Event()
     shell.install_signals()
     print(f"fleet router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
     try:
-        from fleet.messages import Keys
+        from fleet.wire.messages import Keys
 
         until = Keys(args.until_done).alive("world-sim", "*") if args.until_done else None
         zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until)
@@ -149,7 +150,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     try:
-        from fleet.report import ReportError, report
+        from fleet.tools.report import ReportError, report
 
         path = report(Path(args.dir))
     except ImportError as exc:
@@ -163,7 +164,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from fleet import sweep as sweep_cmd
+    from fleet.tools import sweep as sweep_cmd
 
     return int(sweep_cmd.command(args))
 
@@ -197,7 +198,7 @@ def parser() -> argparse.ArgumentParser:
     rep.add_argument("dir", metavar="DIR")
     rep.set_defaults(func=cmd_report)
 
-    from fleet import sweep as sweep_cmd
+    from fleet.tools import sweep as sweep_cmd
 
     sw = sub.add_parser("sweep", help="run a scenario over a grid of report loss x latency x seed")
     sweep_cmd.add_arguments(sw)

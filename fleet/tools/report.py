@@ -22,11 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from fleet import metrics
-from fleet import scenario as scenario_io
-from fleet.params import Scenario
-from fleet.viz import DYNAMIC_OBSTACLE_COLOR, PLAN_COLOR, STATIC_OBSTACLE_COLOR, vessel_colors
-from vessel_agent import formation
+from fleet.config import scenario as scenario_io
+from fleet.core import formation, metrics
+from fleet.core.params import Scenario
+from fleet.viewer.viz import DYNAMIC_OBSTACLE_COLOR, PLAN_COLOR, STATIC_OBSTACLE_COLOR, vessel_colors
 from world_sim import obstacles as obstacle_field
 
 log = logging.getLogger(__name__)
@@ -93,7 +92,7 @@ def load_run(run_dir: Path) -> Run:
     rrd = run_dir / "recording.rrd"
     if rrd.is_file():
         try:
-            from fleet import viz
+            from fleet.viewer import viz
 
             run.plans = viz.read_plans(rrd)
             run.plans_note = "predicted trajectories (green) from recording.rrd"
@@ -280,7 +279,7 @@ def end_areas(run: Run) -> dict[str, np.ndarray]:
     pos = np.array([s["x"][k], s["y"][k]])
     u, v = s["u"][k], s["v"][k]
     heading = math.radians(s["psi_deg"][k])
-    crs = heading if math.hypot(u, v) < 0.1 else heading + math.atan2(v, u)  # fleet.model.course
+    crs = heading if math.hypot(u, v) < 0.1 else heading + math.atan2(v, u)  # fleet.core.model.course
     for f in sc.vessels:
         if f.slot is not None and f.id != lead.id:
             out[f.id] = formation.desired_position(f.id, f.slot, sc.tasks, reached, pos, crs)
@@ -390,7 +389,7 @@ def _series(run: Run, vid: str, column: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def open_water_mask(run: Run) -> tuple[np.ndarray, np.ndarray]:
-    """The ticks that count as open water for E_open (`fleet.metrics.open_water`)."""
+    """The ticks that count as open water for E_open (`fleet.core.metrics.open_water`)."""
     sc = run.scenario
     lead = run.series[sc.leader.id]
     times = lead["t"]

@@ -1,7 +1,7 @@
 """Compiled versions of the two hot loops of a CAS decision: the rollout and the safety
 distances. This is the only module that imports numba.
 
-The numpy code (`fleet.model._rollout_numpy`, `vessel_agent.cost._min_edge_numpy`) stays
+The numpy code (`fleet.core.model._rollout_numpy`, `vessel_agent.cost._min_edge_numpy`) stays
 the reference: these kernels repeat its arithmetic operation for operation (no fastmath, so
 no fused multiply-adds or reordering) and agree with it bit for bit on this machine; the
 property tests hold them to 1e-9. Measured on one core, 99 candidates, 15 s at 0.5 s steps:
@@ -63,15 +63,15 @@ def rollout(
     damping: np.ndarray,
     e_half: np.ndarray,
 ) -> np.ndarray:
-    """`fleet.model.rollout` in one compiled pass over time (eq. 1-3).
+    """`fleet.core.model.rollout` in one compiled pass over time (eq. 1-3).
 
     x0: (9,); n_t, dr_t, drd_t: (K, 2S+1) thruster speed, gear angle and gear rate at
-    every half step (`fleet.model.actuators`); h: step, s;
+    every half step (`fleet.core.model.actuators`); h: step, s;
     thrust_coef = (1 - t) rho; diameter4 = D^4; mass: (3,) m11, m22, m33;
-    half_length = L / 2; coriolis, damping, e_half: (3,) as in `fleet.model`
+    half_length = L / 2; coriolis, damping, e_half: (3,) as in `fleet.core.model`
     -> (K, S+1, 9).
 
-    The arithmetic is numpy's (`fleet.model._rollout_numpy`), operation for operation,
+    The arithmetic is numpy's (`fleet.core.model._rollout_numpy`), operation for operation,
     so the two agree bit for bit. Unlike numpy, nothing of size (K, S) is kept besides
     the result: the forces of one step, the Lawson RK4 and the pose quadrature of that
     step are done before the next, with the candidates in the inner loops.

@@ -4,10 +4,10 @@ from pathlib import Path
 
 import pytest
 
-from fleet import scenario as scenario_io
-from fleet.launcher import run_memory
+from fleet.config import scenario as scenario_io
+from fleet.tools.launcher import run_memory
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 _CACHE: dict[tuple[str, tuple[str, ...]], tuple[dict, Path]] = {}
 
 

@@ -9,7 +9,7 @@ It subscribes to the run's keys like any other node and logs, on the ``sim_time`
   detection and safety ranges. ``map/world`` flips y, so that north is up in the 2D view.
 - ``series/<q>/<id>`` for q in V, psi, n, delta, T, D, E: V, psi and n from the state,
   delta and T from the command; D and E computed from the states and obstacle reports with
-  the simulator's own functions (`fleet.geometry.clearance`, `vessel_agent.formation`), so
+  the simulator's own functions (`fleet.core.geometry.clearance`, `vessel_agent.formation`), so
   they match ``timeseries.csv``.
 - ``comms/...``: the staleness of each vessel's newest report at every tick, the mode each
   receiver used for each peer (`Command.peer_modes`), and counts of delivered and dropped
@@ -18,7 +18,7 @@ It subscribes to the run's keys like any other node and logs, on the ``sim_time`
   and collisions inferred at the control ticks.
 
 This is the only module that imports rerun, and only when a node runs or a recording is
-read, so `fleet.viz` imports cheaply where rerun is not installed.
+read, so `fleet.viewer.viz` imports cheaply where rerun is not installed.
 """
 
 from __future__ import annotations
@@ -39,11 +39,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fleet import geometry, messages
-from fleet.bus import Bus, Hub, Inbox, MemoryBus
-from fleet.model import PSI, N, X, Y, course, speed
-from fleet.params import Scenario
-from vessel_agent import formation
+from fleet.core import formation, geometry
+from fleet.core.model import PSI, N, X, Y, course, speed
+from fleet.core.params import Scenario
+from fleet.wire import messages
+from fleet.wire.bus import Bus, Hub, Inbox, MemoryBus
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -931,7 +931,7 @@ def entities(path: Path) -> dict[str, set[str]]:
 
 DESCRIPTION = """The visualiser of a fleet run: logs the run's bus to Rerun on the sim_time timeline.
 
-  python -m fleet.viz --mode rrd --out DIR --run NAME --connect tcp/SIM_HOST:7447
+  python -m fleet.viewer.viz --mode rrd --out DIR --run NAME --connect tcp/SIM_HOST:7447
 
 --mode spawn opens a native viewer (needs a display), --mode web serves the web viewer and
 prints its address, --mode rrd writes DIR/recording.rrd; with --out every mode writes it.
@@ -939,8 +939,8 @@ prints its address, --mode rrd writes DIR/recording.rrd; with --out every mode w
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m fleet.viz`: the viz node as its own process."""
-    from fleet import shell
+    """`python -m fleet.viewer.viz`: the viz node as its own process."""
+    from fleet.runtime import shell
 
     ap = argparse.ArgumentParser(
         prog="fleet-viz",

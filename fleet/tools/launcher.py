@@ -20,8 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.bus import Hub, MemoryBus
-from fleet.params import Scenario
+from fleet.core.params import Scenario
+from fleet.wire.bus import Hub, MemoryBus
 from vessel_agent import node as agent_node
 from world_sim import obstacle_node, sim_node
 
@@ -37,7 +37,7 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
     control inputs: kill ends the thread, pause withdraws its token and deafens it, restart
     ends it and later starts a fresh agent, as the Zenoh launcher does with signals.
     """
-    from fleet import messages
+    from fleet.wire import messages
 
     name = run_name or scenario.run.name
     hub = Hub()
@@ -75,7 +75,7 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
 
     viz_thread = None
     if viz != "none":
-        from fleet import viz as viz_node
+        from fleet.viewer import viz as viz_node
 
         viz_thread = viz_node.start_memory(hub, scenario, name, viz, out_dir)  # waits for its token; never raises
     control = MemoryBus(hub, "launcher")
@@ -183,7 +183,7 @@ def plan_children(
     sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
     children: list[Child] = []
     if topology == "router":
-        children.append(Child("router", node_argv("fleet.cli", "router", "--listen", endpoint), critical=True))
+        children.append(Child("router", node_argv("fleet.tools.cli", "router", "--listen", endpoint), critical=True))
         bus_args = ["--connect", endpoint, "--mode", "client"]
         sim_args += bus_args
     else:
@@ -214,7 +214,7 @@ def run_zenoh(
     Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
     exit of its own; an agent killed by a signal is a fault the run survives).
     """
-    from fleet import messages, zenoh_bus
+    from fleet.wire import messages, zenoh_bus
 
     name = run_name or f"{scenario.run.name}-{os.getpid()}"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -230,7 +230,7 @@ def run_zenoh(
     children += extra_children or []
     viz_child = None
     if viz != "none":
-        from fleet import viz as viz_node
+        from fleet.viewer import viz as viz_node
 
         viz_bus = [a if a != "--mode" else "--session-mode" for a in common]  # the viz's --mode is its viewer
         viz_args = ["--mode", viz, "--out", str(out_dir), *viz_bus]
@@ -238,7 +238,7 @@ def run_zenoh(
             grpc_port, web_port = viz_node.free_port(), viz_node.free_port()
             viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
             print(f"fleet: web viewer at {viz_node.web_url(web_port, grpc_port)}", file=sys.stderr)
-        viz_child = Child(viz_node.NAME, node_argv("fleet.viz", *viz_args), optional=True)
+        viz_child = Child(viz_node.NAME, node_argv("fleet.viewer.viz", *viz_args), optional=True)
         children.append(viz_child)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)

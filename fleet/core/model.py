@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
-from fleet import kernels
-from fleet.params import VesselModel
+from fleet.core import kernels
+from fleet.core.params import VesselModel
 
 STATE = ("x", "y", "psi", "u", "v", "r", "delta_r", "delta_r_dot", "n")
 X, Y, PSI, U, V, R, DR, DRD, N = range(9)
@@ -160,7 +160,7 @@ def rollout(
     x0: (9,) present state; cmds: (K, 2) of (delta rad, n r/min); step: s, with
     S = round(duration / step) steps -> (K, S+1, 9), index 0 being x0.
 
-    With numba, one compiled call (`fleet.kernels.rollout`) does the same arithmetic as
+    With numba, one compiled call (`fleet.core.kernels.rollout`) does the same arithmetic as
     the numpy reference `_rollout_numpy`, about 9 times faster at 99 candidates.
     """
     x0 = np.ascontiguousarray(x0, dtype=float)

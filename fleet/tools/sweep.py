@@ -1,6 +1,6 @@
 """`fleet sweep`: one scenario over a grid of report loss x latency x seed, in parallel.
 
-Every cell of the grid is a whole run over the in-memory bus (`fleet.launcher.run_memory`,
+Every cell of the grid is a whole run over the in-memory bus (`fleet.tools.launcher.run_memory`,
 bit-identical to the Zenoh bus) in a fresh interpreter started with multiprocessing's
 "spawn" (never a fork), at most one per core this process may use. A cell is finished when
 ``DIR/cells/loss=L_latency=T_seed=S/metrics.json`` exists; a finished cell is never run again,
@@ -92,7 +92,7 @@ def available_cores() -> int:
 
 def plan(scenario_path: str | Path, losses: Iterable[float], latencies: Iterable[float], seeds: int, overrides: Sequence[str] = ()) -> list[Cell]:
     """The grid's cells, loss-major, each validated as a scenario (raises ScenarioError)."""
-    from fleet import scenario as scenario_io
+    from fleet.config import scenario as scenario_io
 
     losses, latencies = _unique(losses, "loss"), _unique(latencies, "latency")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
@@ -302,8 +302,8 @@ def run_cell(text: str, work: str) -> None:
     sys.stderr = log_file
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s", stream=log_file, force=True)
     try:
-        from fleet import scenario as scenario_io
-        from fleet.launcher import run_memory
+        from fleet.config import scenario as scenario_io
+        from fleet.tools.launcher import run_memory
 
         sc = scenario_io.loads(text, source=str(work_dir / "scenario.toml"))
         run_memory(sc, work_dir)
@@ -630,7 +630,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def command(args: argparse.Namespace) -> int:
     """`fleet sweep`: exit 0 when every cell has a result, 1 when some failed, 2 for bad input."""
-    from fleet import scenario as scenario_io
+    from fleet.config import scenario as scenario_io
 
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-sweep-{time.strftime('%Y%m%d-%H%M%S')}"
     bar = CellBar(Path(args.scenario).stem)
@@ -659,7 +659,7 @@ def command(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m fleet.sweep`: the same as `fleet sweep`."""
+    """`python -m fleet.tools.sweep`: the same as `fleet sweep`."""
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     ap = argparse.ArgumentParser(prog="fleet sweep", description="Run a scenario over a grid of report loss x latency x seed.")
     add_arguments(ap)

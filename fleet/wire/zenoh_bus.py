@@ -1,7 +1,7 @@
 """The Zenoh bus: `Bus` over eclipse-zenoh 1.10, its session config, and the router.
 
 This is the only module besides the process shells that imports zenoh. It behaves like
-`fleet.bus.MemoryBus`: the same keys, the same codec, the same `rejected` counter; only
+`fleet.wire.bus.MemoryBus`: the same keys, the same codec, the same `rejected` counter; only
 delivery is asynchronous (on a Zenoh callback thread) and crosses processes.
 
 Topology (loopback, N processes, multicast scouting off). One process listens on a free
@@ -30,7 +30,7 @@ names are linked (a few ms on loopback); if the hub is not up yet it returns aft
 0.5 s and keeps retrying in the background. A client (``connect/timeout_ms`` -1) blocks
 until its router answers. A query that meets no queryable returns None at once, and a
 fresh declaration reaches the other processes asynchronously: poll (as
-`fleet.shell.fetch_scenario` does), or wait for a liveliness token first.
+`fleet.runtime.shell.fetch_scenario` does), or wait for a liveliness token first.
 
 Pitfalls (``shared/notes/middleware.md``): a process that declared callback subscribers
 and never closed its session hangs at exit. Always `close` (idempotent, never raises;
@@ -54,8 +54,8 @@ from typing import Any
 
 import zenoh
 
-from fleet import messages
-from fleet.bus import Bus, Handler, Watcher
+from fleet.wire import messages
+from fleet.wire.bus import Bus, Handler, Watcher
 
 log = logging.getLogger(__name__)
 
