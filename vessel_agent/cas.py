@@ -130,7 +130,7 @@ def decide(
         ]
     )
     keep = cost.admissible(traj, clearance, p)
-    best, fallback = cost.choose(terms, np.asarray(c.weights), keep, terms[3])
+    best, fallback = cost.choose(terms, np.array([c.weights.attainability, c.weights.safety, c.weights.stability, c.weights.rapidity]), keep, terms[3])
     return Decision(
         command=(float(cmds[best, 0]), float(cmds[best, 1])),
         plan=traj[best, :, [X, Y]].T.copy(),

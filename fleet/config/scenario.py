@@ -37,6 +37,7 @@ from fleet.core.params import (
     Task,
     Vessel,
     VesselModel,
+    Weights,
 )
 
 __all__ = ["ScenarioError", "dumps", "load", "loads"]
@@ -306,6 +307,21 @@ def _model(t: _Table, base: VesselModel, keys: Sequence[str]) -> VesselModel:
     return dataclasses.replace(base, **changes) if changes else base
 
 
+def _weights(t: _Table, default: Weights) -> Weights:
+    """`[controller.weights]`: one weight per cost term, by name; not all zero."""
+    if t.has("weights") and not isinstance(t.data["weights"], Mapping):
+        names = ", ".join(f.name for f in dataclasses.fields(Weights))
+        raise t.error("weights", f"a table of weights by term name ({names})", t.data["weights"])
+    w = t.table("weights")
+    if w is None:
+        return default
+    out = Weights(**{f.name: w.number(f.name, getattr(default, f.name), NON_NEGATIVE) for f in dataclasses.fields(Weights)})
+    w.done()
+    if not any(dataclasses.astuple(out)):
+        raise t.error("weights", "weights >= 0, not all zero", t.data["weights"])
+    return out
+
+
 def _controller(t: _Table | None) -> Controller:
     d = Controller()
     if t is None:
@@ -324,9 +340,7 @@ def _controller(t: _Table | None) -> Controller:
     else:
         pd_params = dp
     delta_step = t.number("delta_step_deg", None, POSITIVE)
-    weights = t.numbers("weights", 4, d.weights, NON_NEGATIVE, "a list of 4 numbers")
-    if t.has("weights") and not any(weights):
-        raise t.error("weights", "a list of 4 numbers >= 0, not all zero", t.data["weights"])
+    weights = _weights(t, d.weights)
     controller = Controller(
         horizon=t.number("horizon", d.horizon, POSITIVE),
         prediction_step=t.number("prediction_step", d.prediction_step, POSITIVE),

@@ -46,6 +46,17 @@ class PD:
 
 
 @dataclass(frozen=True)
+class Weights:
+    """Weight of each cost term in J (eq. 11), by the term's name. Table 1 of the paper gives
+    (1, 1, 0.3, 0.2); every shipped scenario uses (1, 2, 0.3, 2): docs/paper-notes.md says why."""
+
+    attainability: float = 1.0  # f1, towards the target
+    safety: float = 2.0  # f2, clearance from obstacles and peers
+    stability: float = 0.3  # f3, small rudder
+    rapidity: float = 2.0  # f4, keep speed
+
+
+@dataclass(frozen=True)
 class Controller:
     """FCS-MPC and formation settings shared by every vessel (Table 1)."""
 
@@ -55,7 +66,7 @@ class Controller:
     safety_range: float = 200.0
     delta_step: float = 0.017453292519943295  # rad (1 deg)
     rpm_step: float = 100.0
-    weights: tuple[float, float, float, float] = (1.0, 2.0, 0.3, 2.0)
+    weights: Weights = field(default_factory=Weights)
     rpm_margin: float = 500.0
     pd: PD = field(default_factory=PD)
     goal_radius: float = 30.0

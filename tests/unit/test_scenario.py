@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from fleet.config import scenario
 from fleet.config.scenario import ScenarioError, dumps, load, loads
-from fleet.core.params import PD, Comms, Controller, Run, VesselModel
+from fleet.core.params import PD, Comms, Controller, Run, VesselModel, Weights
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
@@ -94,7 +94,7 @@ def test_paper_test_one_matches_the_paper_and_spec() -> None:
     assert f1.slot is not None and f2.slot is not None
     assert f1.slot.angle == pytest.approx(math.radians(55.0))
     assert f1.start[0] > s.leader.start[0] > f2.start[0]  # reversed: +55 belongs on -x
-    assert s.controller.weights == (1.0, 2.0, 0.3, 2.0)
+    assert s.controller.weights == Weights(attainability=1.0, safety=2.0, stability=0.3, rapidity=2.0)
 
 
 def test_paper_test_two_swaps_slots_twice() -> None:
@@ -276,9 +276,9 @@ def test_overrides_apply_before_validation_and_land_in_the_text() -> None:
 
 
 def test_an_override_by_index_and_of_a_list() -> None:
-    s = loads(BASE, overrides=["vessels[0].max_rpm=3500", "controller.weights=[1, 1, 1, 1]"])
+    s = loads(BASE, overrides=["vessels[0].max_rpm=3500", "controller.weights.rapidity=1"])
     assert s.leader.max_rpm == 3500.0
-    assert s.controller.weights == (1.0, 1.0, 1.0, 1.0)
+    assert s.controller.weights == Weights(rapidity=1.0)
 
 
 @pytest.mark.parametrize(
@@ -562,14 +562,15 @@ BAD: list[Case] = [
         "faults[0].duration",
         {},
     ),
-    ("three weights", BASE + "[controller]\nweights = [1.0, 2.0, 0.3]\n", "controller.weights", {}),
+    ("weights as a list", BASE + "[controller]\nweights = [1.0, 2.0, 0.3, 2.0]\n", "controller.weights", {}),
+    ("a weight of no term", BASE + "[controller.weights]\nspeed = 1.0\n", "controller.weights.speed", {}),
     (
         "negative weight",
-        BASE + "[controller]\nweights = [1.0, -2.0, 0.3, 2.0]\n",
-        "controller.weights",
+        BASE + "[controller.weights]\nsafety = -2.0\n",
+        "controller.weights.safety",
         {},
     ),
-    ("all weights zero", BASE + "[controller]\nweights = [0, 0, 0, 0]\n", "controller.weights", {}),
+    ("all weights zero", BASE + "[controller.weights]\nattainability = 0\nsafety = 0\nstability = 0\nrapidity = 0\n", "controller.weights", {}),
     ("yaw sign not one", BASE + "[vessel_model]\nyaw_sign = 0.5\n", "vessel_model.yaw_sign", {}),
     ("unknown vessel_model key", BASE + "[vessel_model]\nbeam = 2.6\n", "vessel_model.beam", {}),
     (
