@@ -31,7 +31,7 @@ def pd_correction(error: np.ndarray, memory: PDState, pd: PD, hazard: float) -> 
 
     Off (zero) when the hazard B is below the gate: near obstacles the formation deforms on
     purpose and correcting the error is meaningless (the paper's B > b reads backwards, since
-    B = 1 is safe; see NOTES.md). The error memory is kept either way.
+    B = 1 is safe; see docs/paper-notes.md, "PD gating"). The error memory is kept either way.
     """
     last = np.asarray(memory.last_error) if memory.last_error is not None else error
     new_memory = PDState((float(error[0]), float(error[1])))
@@ -65,7 +65,7 @@ def sub_target(
     """The follower's sub-target P_sub (eq. 15-18): (2,) m.
 
     d_track = V_L * horizon keeps the sub-target ahead of the slot; the deformation applies
-    to d cos(beta) only (NOTES.md: scaling the tracking distance too pushes follower 2 ahead
+    to d cos(beta) only (docs/paper-notes.md, eq. 17-18: scaling the tracking distance too pushes follower 2 ahead
     of the leader); `spacing` is eq. 18's fixed distance d_i.
     """
     i, j = frame(course)

@@ -1,6 +1,6 @@
 """The vessel agent's shell: gather a snapshot for each tick, decide, publish report and command.
 
-Lockstep (ARCHITECTURE.md): deciding tick k, the agent waits for its own state of tick k,
+Lockstep (docs/architecture.md, "A tick in lockstep"): deciding tick k, the agent waits for its own state of tick k,
 the obstacle report of tick k and the tick-(k-1) report of every peer that the simulator
 listed as alive at both k-1 and k; the fault layer (`fleet.wire.faults`) then decides which of
 those reports were lost and when the others became visible, and the pilot uses the newest

@@ -4,7 +4,7 @@ This is the whole of an agent's logic as a pure function of a snapshot and a mem
 `step(snapshot, memory) -> (Output, memory)`. The process shell (`vessel_agent.node`) only
 gathers the snapshot from the bus and publishes the output.
 
-What a vessel knows of a peer, best first (ARCHITECTURE.md, "What each vessel knows"):
+What a vessel knows of a peer, best first (docs/paper-notes.md, "Sec. IV-C"):
 
 - ``fresh``: a report from the last tick: the peer's predicted track, shifted by its age;
 - ``stale``: an older report, no older than the horizon: the same shifted track, extended
@@ -319,7 +319,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
 
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
     if arrived:
-        # Inside the end area: thruster to zero, rudder amidships (NOTES.md); the plan shows the drift.
+        # Inside the end area: thruster to zero, rudder amidships (docs/paper-notes.md, "The end areas"); the plan shows the drift.
         plan = rollout(snap.state, np.array([[0.0, 0.0]]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
         decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), (0.0, 0.0, 0.0, 0.0), c.safety_range, 1, 0, False)
     else:

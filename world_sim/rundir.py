@@ -1,4 +1,4 @@
-"""The run directory: scenario.toml, metrics.json, timeseries.csv, timing.csv (SPEC.md)."""
+"""The run directory: scenario.toml, metrics.json, timeseries.csv, timing.csv (docs/spec.md, "Run directory")."""
 
 from __future__ import annotations
 

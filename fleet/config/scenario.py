@@ -1,6 +1,6 @@
 """Scenario files: TOML in, a validated frozen `fleet.core.params.Scenario` out.
 
-The file's layout and defaults are in SPEC.md ("Scenario file (TOML)"). Degrees are spelled
+The file's layout and defaults are in docs/spec.md ("Scenario file"). Degrees are spelled
 ``*_deg`` in the file and converted to radians into the field without the suffix. Every
 failure is a `ScenarioError` whose one-line message names the file, the dotted key (with
 indices, ``vessels[2].slot``) and what was expected. `Scenario.text` is `dumps` of the raw

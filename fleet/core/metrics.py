@@ -12,7 +12,7 @@ import numpy as np
 from fleet.core.params import Scenario
 
 COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
-OPEN_WATER_QUIET = 30.0  # s with no obstacle within d_r of any vessel (SPEC.md, E_open)
+OPEN_WATER_QUIET = 30.0  # s with no obstacle within d_r of any vessel (docs/spec.md, "Metrics")
 OPEN_WATER_GOAL_GAP = 150.0  # m the leader must still be from its goal
 
 
@@ -25,7 +25,7 @@ def spread(values: np.ndarray, digits: int = 4) -> dict[str, float] | None:
 
 
 def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, leader_gap: np.ndarray) -> np.ndarray:
-    """Which ticks are open water (SPEC.md): quiet for 30 s, no formation change, leader far
+    """Which ticks are open water (docs/spec.md, "Metrics"): quiet for 30 s, no formation change, leader far
     from its goal. times: (T,); d_by_tick: (T,) the least D over vessels; leader_gap: (T,) m."""
     d_r = scenario.controller.safety_range
     busy = d_by_tick < d_r - 1e-9

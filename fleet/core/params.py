@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class VesselModel:
-    """Hull, propulsion and actuator parameters of one vessel (eq. 1-3, NOTES.md)."""
+    """Hull, propulsion and actuator parameters of one vessel (eq. 1-3, docs/paper-notes.md "The hull")."""
 
     length: float = 7.02
     m11: float = 2530.0
@@ -48,7 +48,7 @@ class PD:
 @dataclass(frozen=True)
 class Weights:
     """Weight of each cost term in J (eq. 11), by the term's name. Table 1 of the paper gives
-    (1, 1, 0.3, 0.2); every shipped scenario uses (1, 2, 0.3, 2): docs/paper-notes.md says why."""
+    (1, 2, 1, 0.5); every shipped scenario uses (1, 2, 0.3, 2): docs/paper-notes.md says why."""
 
     attainability: float = 1.0  # f1, towards the target
     safety: float = 2.0  # f2, clearance from obstacles and peers

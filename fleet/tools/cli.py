@@ -1,4 +1,4 @@
-"""`fleet run | check | report | sweep | router`: what a user runs (SPEC.md, "Commands")."""
+"""`fleet run | check | report | sweep | router`: what a user runs (docs/spec.md, "Commands")."""
 
 from __future__ import annotations
 

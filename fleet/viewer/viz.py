@@ -950,7 +950,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         conflict_handler="resolve",
     )
     shell.add_bus_options(ap)
-    # --mode is the viz mode here (the brief's spelling); the Zenoh session mode moves to --session-mode.
+    # --mode is the viz mode here (docs/spec.md, "The nodes, started by hand"); the Zenoh session mode moves to --session-mode.
     ap.add_argument("--mode", choices=MODES, default="rrd", help="spawn | web | rrd (default rrd)")
     ap.add_argument("--session-mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (default peer)")
     ap.add_argument("--out", help="run directory: recording.rrd goes there")

@@ -259,7 +259,7 @@ def equal(a: Any, b: Any) -> bool:
 
 @dataclass(frozen=True)
 class Keys:
-    """Key expressions of one run, all under ``fleet/<run>/`` (ARCHITECTURE.md, "Keys")."""
+    """Key expressions of one run, all under ``fleet/<run>/`` (docs/spec.md, "Bus keys and messages")."""
 
     run: str
 

@@ -32,7 +32,7 @@ until its router answers. A query that meets no queryable returns None at once, 
 fresh declaration reaches the other processes asynchronously: poll (as
 `fleet.runtime.shell.fetch_scenario` does), or wait for a liveliness token first.
 
-Pitfalls (``shared/notes/middleware.md``): a process that declared callback subscribers
+Pitfalls (docs/deploy.md, "What Zenoh does here"): a process that declared callback subscribers
 and never closed its session hangs at exit. Always `close` (idempotent, never raises;
 ``with ZenohBus(...) as bus:`` or ``finally: bus.close()``); as a safety net every bus
 also closes itself when the interpreter begins to shut down, before Python joins threads

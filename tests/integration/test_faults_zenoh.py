@@ -52,7 +52,7 @@ def test_restart_starts_a_new_process(tmp_path):
 
 def test_leader_killed_over_zenoh(tmp_path):
     # killed after the field: killed inside it (50 s, 100 s) the survivors loop round its
-    # drifting hull and miss the goal (docs/results.md, "Known weaknesses")
+    # drifting hull and miss the goal (docs/results.md, "Communication faults")
     result = run_zenoh(tmp_path / "z", 'faults=[{vessel="leader", kind="kill", at=150.0}]')
     assert result["collisions"] == []
     change = [e for e in result["events"] if e["kind"] == "leader_change"]

@@ -12,7 +12,7 @@ P = VesselModel()
 
 
 def test_thrust_at_4000_rpm():
-    # (1 - 0.1) * 1025 * (4000/60)^2 * 0.3^4 * 0.2 = 6642 N (NOTES.md)
+    # (1 - 0.1) * 1025 * (4000/60)^2 * 0.3^4 * 0.2 = 6642 N (docs/paper-notes.md, "The hull")
     assert_allclose(thrust(4000.0, P), 0.9 * 1025 * (4000 / 60) ** 2 * 0.3**4 * 0.2)
     assert abs(float(thrust(4000.0, P)) - 6642.0) < 1.0
 
