@@ -78,20 +78,23 @@ def test_leader_waits_for_a_lagging_follower_eq_19_20():
     # more than lag_tolerance = 15 m, with n_F = 2000 r/min.
     # F2 slot (50 m, 90 deg): desired P_L - 50 j = (0, 50). At (-5, 50): 5 m astern, not lagging
     # (its n = 1000 is ignored). F3 (60 m, 0 deg) is 40 m astern but its report is 6 s old,
-    # more than report_timeout = 5 s (its n = 500 is ignored).
+    # more than report_timeout = 5 s (its n = 500 is ignored). F4 slot (50 m, -90 deg): desired
+    # P_L + 50 j = (0, -50); at (-20, -50) it lags 20 m too, at n = 2800.
     f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
     f2 = vessel("F2", "follower", Slot(50.0, math.pi / 2, 2))
     f3 = vessel("F3", "follower", Slot(60.0, 0.0, 3))
+    f4 = vessel("F4", "follower", Slot(50.0, -math.pi / 2, 4))
     reports = (
         report("F1", 9.0, "follower", -80.0, 0.0, n=2000.0),
         report("F2", 9.0, "follower", -5.0, 50.0, n=1000.0),
         report("F3", 4.0, "follower", -100.0, 0.0, n=500.0),
+        report("F4", 9.0, "follower", -20.0, -50.0, n=2800.0),
     )
-    p = leader_pilot(followers=(f1, f2, f3))
-    s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", reports, live=("L", "F1", "F2", "F3"))
-    assert pilot.lagging_followers(p, s) == [2000.0]
+    p = leader_pilot(followers=(f1, f2, f3, f4))
+    s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", reports, live=("L", "F1", "F2", "F3", "F4"))
+    assert pilot.lagging_followers(p, s) == [2000.0, 2800.0]
     out, _ = pilot.step(p, s, pilot.Memory())
-    # min(n_F + n_c, n_Lm) = min(2000 + 500, 4000) = 2500
+    # min(min(n_F) + n_c, n_Lm) = min(min(2000, 2800) + 500, 4000) = 2500
     assert out.rpm_limit == 2500.0
     # candidates centre on min(3000, 2500): 2100..2500; the goal is dead ahead
     assert out.command == (0.0, 2500.0)
