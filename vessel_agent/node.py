@@ -1,6 +1,6 @@
 """The vessel agent's shell: gather a snapshot for each tick, decide, publish report and command.
 
-Lockstep (ARCHITECTURE.md): deciding tick k, the agent waits for its own state of tick k,
+Lockstep: deciding tick k, the agent waits for its own state of tick k,
 the obstacle report of tick k and the tick-(k-1) report of every peer that the simulator
 listed as alive at both k-1 and k; the fault layer (`fleet.wire.faults`) then decides which of
 those reports were lost and when the others became visible, and the pilot uses the newest
@@ -22,23 +22,27 @@ import os
 import socket
 import time
 from collections import Counter
+from dataclasses import dataclass
 
 import numpy as np
 
 from fleet.core.model import course, speed
 from fleet.core.params import Scenario
 from fleet.wire import messages
-from fleet.wire.bus import Bus, Inbox
+from fleet.wire.bus import Bus
 from fleet.wire.faults import Fate, FaultLayer
+from fleet.wire.inbox import Inbox, Liveliness
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
 SIM_GRACE = 60.0  # s without the simulator's token before an agent gives up (a cut link may heal)
 
 
-def report_of(msg: messages.Report) -> pilot.PeerReport:
-    """A received report as the pilot reads it."""
-    return pilot.PeerReport(msg.sender, msg.t, msg.role, msg.x, msg.y, msg.course, msg.speed, msg.n, msg.arrived, msg.plan, msg.plan_step)
+@dataclass(frozen=True)
+class Control:
+    """A process fault played on the in-memory bus: kill, pause or resume (Zenoh uses real signals)."""
+
+    what: str
 
 
 class Agent:
@@ -67,14 +71,13 @@ class Agent:
         self.heard_nodes: set[str] = set()  # other nodes whose tokens reach this one (obstacle-gen)
 
     def start(self) -> None:
-        k = self.keys
-        self.bus.subscribe(k.clock, messages.Tick, self.inbox.handler("tick"))
-        self.bus.subscribe(k.state(self.id), messages.State, self.inbox.handler("state"))
-        self.bus.subscribe(k.obstacles, messages.Obstacles, self.inbox.handler("obstacles"))
-        self.bus.subscribe(f"{k.root}/vessel/*/report", messages.Report, self.inbox.handler("report"))
-        self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("peer", (key.rsplit("/", 1)[-1], alive)))
-        self.bus.watch(k.alive("world-sim", "*"), lambda key, alive: self.inbox.put("sim", alive))
-        self.bus.watch(k.alive("obstacle-gen", "*"), lambda key, alive: self.inbox.put("node", ("obstacle-gen", alive)))
+        k, put = self.keys, self.inbox.put
+        self.bus.subscribe(k.clock, messages.Tick, put)
+        self.bus.subscribe(k.state(self.id), messages.State, put)
+        self.bus.subscribe(k.obstacles, messages.Obstacles, put)
+        self.bus.subscribe(k.all_reports, messages.Report, put)
+        for role in ("agent", "world-sim", "obstacle-gen"):
+            self.bus.watch(k.alive_any(role), self.inbox.watcher())
         self.warm_up()
         self.bus.token(k.alive("agent", self.id))
         self.announce()
@@ -84,7 +87,9 @@ class Agent:
         v = self.scenario.vessel(self.id)
         state = np.zeros(9)
         state[:3] = (v.start[0], v.start[1], v.heading)
-        snap = pilot.Snapshot(0.0, state, np.zeros((0, 5)), {}, {}, v.role, self.scenario.leader.id)
+        snap = pilot.Snapshot(
+            t=0.0, state=state, obstacles=np.zeros((0, 5)), contacts={}, reports={}, role=v.role, leader_id=self.scenario.leader.id
+        )
         pilot.step(self.pilot, snap, pilot.Memory())
 
     def run(self, idle_timeout: float = 120.0) -> None:
@@ -95,7 +100,7 @@ class Agent:
             item = self.inbox.get(0.2)
             if item is not None:
                 last_seen = time.monotonic()
-                if not self.take(*item):
+                if not self.take(item):
                     break
             elif time.monotonic() - last_seen > idle_timeout:
                 log.warning("%s: nothing heard for %.0f s, stopping", self.id, idle_timeout)
@@ -113,50 +118,48 @@ class Agent:
                 self.forget(k)
         self.publish_stats()
 
-    def take(self, tag: str, msg: object) -> bool:
+    def take(self, item: object) -> bool:
         """File one inbox item; False when the agent should stop."""
-        if tag == "control":
-            return self.control(str(msg))
-        if self.paused:
-            return True  # a paused process hears nothing
-        if tag == "tick":
-            assert isinstance(msg, messages.Tick)
-            if msg.done:
+        match item:
+            case Control(what=what):
+                return self.control(what)
+            case _ if self.paused:
+                pass  # a paused process hears nothing
+            case messages.Tick(done=True):
                 return False
-            self.ticks[msg.k] = msg
-        elif tag == "state":
-            self.states[msg.k] = msg  # type: ignore[attr-defined]
-        elif tag == "obstacles":
-            self.obstacles[msg.k] = msg  # type: ignore[attr-defined]
-        elif tag == "report":
-            assert isinstance(msg, messages.Report)
-            if msg.sender != self.id:
-                self.heard.setdefault(msg.sender, set()).add(msg.k)
-                fate = self.faults.fate(msg.sender, msg.k, msg.t)
-                if fate.delivered:
-                    self.reports.setdefault(msg.sender, {})[msg.k] = (msg, fate)
-        elif tag == "peer":
-            peer, up = msg  # type: ignore[misc]
-            (self.alive_peers.add if up else self.alive_peers.discard)(peer)
-            self.announce()
-        elif tag == "node":
-            node, up = msg  # type: ignore[misc]
-            (self.heard_nodes.add if up else self.heard_nodes.discard)(node)
-            self.announce()
-        elif tag == "sim":
-            # A node that was frozen sees every token vanish when it thaws, the simulator's
-            # too, until its links are back: only a simulator gone for a while ends the agent.
-            self.sim_lost_at = None if msg else time.monotonic()
-            if msg:
-                self.announce()  # the simulator subscribes before it declares its token
+            case messages.Tick():
+                self.ticks[item.k] = item
+            case messages.State():
+                self.states[item.k] = item
+            case messages.Obstacles():
+                self.obstacles[item.k] = item
+            case messages.Report() if item.sender != self.id:
+                self.hear(item)
+            case Liveliness(role="agent", name=peer, alive=up):
+                (self.alive_peers.add if up else self.alive_peers.discard)(peer)
+                self.announce()
+            case Liveliness(role="obstacle-gen", alive=up):
+                (self.heard_nodes.add if up else self.heard_nodes.discard)("obstacle-gen")
+                self.announce()
+            case Liveliness(role="world-sim", alive=up):
+                # A node that was frozen sees every token vanish when it thaws, the simulator's
+                # too, until its links are back: only a simulator gone for a while ends the agent.
+                self.sim_lost_at = None if up else time.monotonic()
+                if up:
+                    self.announce()  # the simulator subscribes before it declares its token
         return True
 
+    def hear(self, report: messages.Report) -> None:
+        """A peer's report reached this agent: the fault layer says whether and when it lands."""
+        self.heard.setdefault(report.sender, set()).add(report.k)
+        fate = self.faults.fate(report.sender, report.k, report.t)
+        if fate.delivered:
+            self.reports.setdefault(report.sender, {})[report.k] = (report, fate)
+
     def announce(self) -> None:
-        """Tell the simulator which agents this one can hear: over Zenoh, a peer is heard
-        once the direct link that carried its token is up, so the simulator lets a
-        (re)joining agent in only when it hears every live agent."""
-        hears = sorted(self.alive_peers | self.heard_nodes)
-        self.bus.publish(self.keys.links, messages.Event(self.id, 0.0, "agent_ready", {"vessel": self.id, "hears": hears}))
+        """Tell the simulator which nodes this one can hear (see `messages.Links`)."""
+        links = messages.Links(vessel=self.id, hears=frozenset(self.alive_peers | self.heard_nodes))
+        self.bus.publish(self.keys.links, links.event())
 
     def control(self, what: str) -> bool:
         """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""
@@ -200,12 +203,21 @@ class Agent:
         for peer, by_tick in self.reports.items():
             visible = [j for j, (_, fate) in by_tick.items() if j <= k - 1 and fate.arrival <= state.t + 1e-9]
             if visible:
-                reports[peer] = report_of(by_tick[max(visible)][0])
+                reports[peer] = by_tick[max(visible)][0]
         contacts = {cid: pilot.Contact(cid, *map(float, row)) for cid, row in zip(state.contact_ids, state.contacts)}
         leader = formation.elect_leader(self.scenario.vessels, set(tick.alive) | {self.id})  # see Snapshot.live
         role = "leader" if leader == self.id else "follower"
         live = frozenset(tick.alive) | {self.id}
-        return pilot.Snapshot(state.t, state.x, self.obstacles[k].circles, contacts, reports, role, leader or self.id, live)
+        return pilot.Snapshot(
+            t=state.t,
+            state=state.x,
+            obstacles=self.obstacles[k].circles,
+            contacts=contacts,
+            reports=reports,
+            role=role,
+            leader_id=leader or self.id,
+            live=live,
+        )
 
     def decide(self, k: int) -> None:
         if self.last_decided is not None and k > self.last_decided + 1:
@@ -228,14 +240,34 @@ class Agent:
             self.counters[f"peer_{mode}"] += 1
         self.counters["fallback"] += int(out.fallback)
         x = snap.state
-        self.bus.publish(
-            self.keys.report(self.id),
-            messages.Report(self.id, k, snap.t, snap.role, float(x[0]), float(x[1]), course(x), speed(x), float(x[8]), out.arrived, out.plan, out.plan_step),
+        report = messages.Report(
+            sender=self.id,
+            k=k,
+            t=snap.t,
+            role=snap.role,
+            x=float(x[0]),
+            y=float(x[1]),
+            course=course(x),
+            speed=speed(x),
+            n=float(x[8]),
+            arrived=out.arrived,
+            plan=out.plan,
+            plan_step=out.plan_step,
         )
-        self.bus.publish(
-            self.keys.command(self.id),
-            messages.Command(self.id, k, snap.t, out.command[0], out.command[1], np.asarray(out.target), elapsed, out.arrived, out.fallback, out.peer_modes),
+        command = messages.Command(
+            sender=self.id,
+            k=k,
+            t=snap.t,
+            delta=out.command[0],
+            n=out.command[1],
+            target=np.asarray(out.target),
+            T=elapsed,
+            arrived=out.arrived,
+            fallback=out.fallback,
+            peer_modes=out.peer_modes,
         )
+        self.bus.publish(self.keys.report(self.id), report)
+        self.bus.publish(self.keys.command(self.id), command)
         self.counters["decisions"] += 1
         self.last_decided, self.last_alive = k, self.ticks[k].alive
 
@@ -254,7 +286,8 @@ class Agent:
     def publish_stats(self) -> None:
         counters = dict(self.counters) | {"rejected": sum(self.bus.rejected.values()), "links": self.faults.summary()}
         name = f"vessel-agent:{self.id}"
-        self.bus.publish(self.keys.stats, messages.Stats(self.id, name, os.getpid(), socket.gethostname(), counters))
+        stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
+        self.bus.publish(self.keys.stats, stats)
 
 
 def run(bus: Bus, scenario: Scenario, vessel_id: str, run_name: str, realtime: bool = False) -> None:

@@ -24,28 +24,9 @@ from fleet.core import geometry
 from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
+from fleet.core.report import Report
 from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
-
-
-@dataclass(frozen=True)
-class PeerReport:
-    """What a peer last said of itself, as received: sent at `t`.
-
-    plan: (J, 2) predicted positions every `plan_step` s from `t`.
-    """
-
-    id: str
-    t: float
-    role: str
-    x: float
-    y: float
-    course: float
-    speed: float
-    n: float
-    arrived: bool
-    plan: np.ndarray
-    plan_step: float
 
 
 @dataclass(frozen=True)
@@ -67,7 +48,7 @@ class Snapshot:
     state: np.ndarray
     obstacles: np.ndarray
     contacts: dict[str, Contact]
-    reports: dict[str, PeerReport]
+    reports: dict[str, Report]
     role: str
     leader_id: str
     live: frozenset[str] = frozenset()  # the agents the simulator counts as alive
@@ -119,7 +100,7 @@ class Pilot:
         return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit)
 
 
-def peer_view(report: PeerReport | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+def peer_view(report: Report | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
     """How a peer is known, with its predicted track relative to now: mode, times (J,), track (J, 2)."""
     if report is not None:
         age = now - report.t
@@ -270,10 +251,10 @@ def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
     for report in snap.reports.values():
         if report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
             continue
-        follower = next((v for v in pilot.fleet if v.id == report.id), None)
+        follower = next((v for v in pilot.fleet if v.id == report.sender), None)
         if follower is None or follower.slot is None:
             continue
-        desired = formation.desired_position(report.id, follower.slot, pilot.tasks, snap.t, here, heading)
+        desired = formation.desired_position(report.sender, follower.slot, pilot.tasks, snap.t, here, heading)
         behind = -formation.slot_error(np.array([report.x, report.y]), desired, heading)[0]
         if behind > c.lag_tolerance:
             speeds.append(report.n)

@@ -8,7 +8,8 @@ import time
 
 from fleet.core.params import Scenario
 from fleet.wire import messages
-from fleet.wire.bus import Bus, Inbox
+from fleet.wire.bus import Bus
+from fleet.wire.inbox import Inbox, Liveliness
 from world_sim import obstacles
 
 NAME = "obstacle-gen"
@@ -20,8 +21,8 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     keys = messages.Keys(run_name)
     field = obstacles.build(scenario)
     inbox = Inbox()
-    bus.subscribe(keys.clock, messages.Tick, inbox.handler("tick"))
-    bus.watch(keys.alive("world-sim", "*"), lambda key, alive: inbox.put("sim", alive))
+    bus.subscribe(keys.clock, messages.Tick, inbox.put)
+    bus.watch(keys.alive_any("world-sim"), inbox.watcher())
     bus.token(keys.alive("obstacle-gen", NAME))
     sent = 0
     sim_lost_at: float | None = None
@@ -35,13 +36,14 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
                 break
             continue
         last_seen = time.monotonic()
-        tag, msg = item
-        if tag == "sim":
-            sim_lost_at = None if msg else time.monotonic()
-            continue
-        if msg.done:
-            break
-        bus.publish(keys.obstacles, messages.Obstacles(NAME, msg.k, msg.t, field.ids, field.at(msg.t)))
-        sent += 1
+        match item:
+            case Liveliness(alive=up):
+                sim_lost_at = None if up else time.monotonic()
+            case messages.Tick(done=True):
+                break
+            case messages.Tick(k=k, t=t):
+                bus.publish(keys.obstacles, messages.Obstacles(sender=NAME, k=k, t=t, ids=field.ids, circles=field.at(t)))
+                sent += 1
     counters = {"sent": sent, "rejected": sum(bus.rejected.values())}
-    bus.publish(keys.stats, messages.Stats(NAME, NAME, os.getpid(), socket.gethostname(), counters))
+    stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
+    bus.publish(keys.stats, stats)

@@ -1,9 +1,8 @@
-"""The world simulator's shell: the clock, the lockstep barrier, truth records, the run directory.
+"""The world simulator's shell: the clock, truth records, the run directory.
 
 Per control tick k: publish the tick (with the agents it waits for) and every vessel's
-state; wait for the obstacle report of tick k and the command of every live agent (an
-agent whose liveliness token drops is not waited for again; one that stays silent past
-`step_timeout` is dropped from the barrier); record; integrate to tick k+1.
+state; wait at the lockstep barrier (`world_sim.barrier`) for the obstacle report of tick
+k and the command of every live agent; record; integrate to tick k+1.
 With `realtime`, the tick's deadline is the wall clock instead of the barrier.
 """
 
@@ -15,17 +14,19 @@ import socket
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from fleet.core import formation
 from fleet.core.params import Scenario
 from fleet.wire import messages
-from fleet.wire.bus import Bus, Inbox
+from fleet.wire.bus import Bus
+from fleet.wire.inbox import Inbox, Liveliness
 from world_sim import rundir
+from world_sim.barrier import Barrier
 from world_sim.world import World
 
 log = logging.getLogger(__name__)
 NAME = "world-sim"
-RESEND = 0.5  # s of wall time before a late agent gets its tick again
 
 
 class StartupError(RuntimeError):
@@ -51,7 +52,7 @@ class Simulator:
         self.keys = messages.Keys(run_name)
         self.world = World(scenario)
         self.inbox = Inbox()
-        self.alive: set[str] = set()  # agent ids with a live token
+        self.barrier = Barrier(step_timeout)
         self.obstacle_gen_alive = False
         self.stats: dict[str, messages.Stats] = {}
         self.timing: list[tuple[float, str, float]] = []
@@ -59,64 +60,69 @@ class Simulator:
         self.agent_ids = [v.id for v in scenario.vessels]
         self.finished = False  # after the last tick, agents leaving is not news
         self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
-        self.commands: dict[str, messages.Command] = {}
-        self.rejoining: set[str] = set()
-        self.hears: dict[str, set[str]] = {}  # which agents each agent says it hears  # agents back from a fault, owed an answer this tick
-        self.obstacle_reports: dict[int, messages.Obstacles] = {}
+        self.hears: dict[str, set[str]] = {}  # which nodes each agent says it hears
+
+    @property
+    def alive(self) -> set[str]:
+        """The agent ids with a live token (the barrier waits for them)."""
+        return self.barrier.alive
 
     def start(self) -> None:
-        k = self.keys
-        self.bus.subscribe(f"{k.root}/vessel/*/command", messages.Command, self.inbox.handler("command"))
-        self.bus.subscribe(k.obstacles, messages.Obstacles, self.inbox.handler("obstacles"))
-        self.bus.subscribe(k.stats, messages.Stats, self.inbox.handler("stats"))
-        self.bus.subscribe(k.events, messages.Event, self.inbox.handler("event"))
-        self.bus.subscribe(k.links, messages.Event, self.inbox.handler("links"))
-        self.bus.watch(k.alive("agent", "*"), lambda key, alive: self.inbox.put("agent", (key.rsplit("/", 1)[-1], alive)))
-        self.bus.watch(k.alive("obstacle-gen", "*"), lambda key, alive: self.inbox.put("obstacle-gen", alive))
+        k, put = self.keys, self.inbox.put
+        self.bus.subscribe(k.all_commands, messages.Command, put)
+        self.bus.subscribe(k.obstacles, messages.Obstacles, put)
+        self.bus.subscribe(k.stats, messages.Stats, put)
+        self.bus.subscribe(k.events, messages.Event, put)
+        self.bus.subscribe(k.links, messages.Event, self.on_links)
+        self.bus.watch(k.alive_any("agent"), self.inbox.watcher())
+        self.bus.watch(k.alive_any("obstacle-gen"), self.inbox.watcher())
         self.bus.serve(k.scenario, self.scenario.text.encode())
         self.bus.token(k.alive("world-sim", NAME))
 
-    def _take(self, item: tuple[str, object] | None, commands: dict[str, messages.Command], obstacles: dict[int, messages.Obstacles]) -> None:
-        if item is None:
-            return
-        tag, msg = item
-        if tag == "command":
-            commands[msg.sender] = msg  # type: ignore[attr-defined]
-        elif tag == "obstacles":
-            obstacles[msg.k] = msg  # type: ignore[attr-defined]
-        elif tag == "agent":
-            vessel, alive = msg  # type: ignore[misc]
-            if vessel in self.agent_ids:
-                if alive:
+    def on_links(self, event: messages.Event) -> None:
+        """An agent's announcement of what it hears, on the bus's thread (events go apart)."""
+        links = messages.Links.of(event)
+        if links is not None:
+            self.inbox.put(links)
+
+    def take(self, item: object) -> None:
+        """File one inbox item (None: nothing came)."""
+        match item:
+            case messages.Command() | messages.Obstacles():
+                self.barrier.take(item)
+            case Liveliness(role="agent", name=vessel, alive=up) if vessel in self.agent_ids:
+                if up:
                     self.alive.add(vessel)
                 elif vessel in self.alive and not self.finished:
                     self.alive.discard(vessel)
                     self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
                     log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
-        elif tag == "obstacle-gen":
-            self.obstacle_gen_alive = bool(msg)
-        elif tag == "stats":
-            self.stats[msg.name] = msg  # type: ignore[attr-defined]
-        elif tag == "links":
-            hears = msg.data.get("hears", [])  # type: ignore[attr-defined]
-            if isinstance(hears, list):
-                self.hears[str(msg.data.get("vessel"))] = {str(h) for h in hears}  # type: ignore[attr-defined]
-        elif tag == "event" and msg.sender != NAME:  # type: ignore[attr-defined]
-            self.world.events.append({"t": msg.t, "kind": msg.kind, **msg.data})  # type: ignore[attr-defined]
+            case Liveliness(role="obstacle-gen", alive=up):
+                self.obstacle_gen_alive = up
+            case messages.Stats():
+                self.stats[item.name] = item
+            case messages.Links():
+                self.hears[item.vessel] = set(item.hears)
+            case messages.Event() if item.sender != NAME:
+                self.world.events.append({"t": item.t, "kind": item.kind, **item.data})
 
-    def wait_for_nodes(self, commands: dict, obstacles: dict) -> None:
+    def poll(self, timeout: float = 0.05) -> None:
+        """Take the next inbox item, waiting up to `timeout` s for one."""
+        self.take(self.inbox.get(timeout))
+
+    def wait_for_nodes(self) -> None:
         """Block until every agent and the obstacle generator hold a liveliness token."""
         deadline = time.monotonic() + self.startup_timeout
         while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(self.linked(v) for v in self.agent_ids)):
             if time.monotonic() > deadline:
                 missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
                 raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
-            self._take(self.inbox.get(0.1), commands, obstacles)
+            self.poll(0.1)
 
     def emit(self, kind: str, **data: object) -> None:
         """Record an event and tell the run (the launcher acts on process faults)."""
         self.world.events.append({"t": self.world.t, "kind": kind, **data})
-        self.bus.publish(self.keys.events, messages.Event(NAME, self.world.t, kind, dict(data)))
+        self.bus.publish(self.keys.events, messages.Event(sender=NAME, t=self.world.t, kind=kind, data=dict(data)))
 
     def linked(self, vessel: str) -> bool:
         """Whether an agent and every other live agent hear each other (their links are up:
@@ -135,7 +141,7 @@ class Simulator:
             if time.monotonic() > deadline:
                 log.warning("world-sim: %s did not %s within %.0f s", vessel, "come back" if up else "go", timeout)
                 return False
-            self._take(self.inbox.get(0.05), self.commands, self.obstacle_reports)
+            self.poll()
         return True
 
     def apply_faults(self, t: float) -> None:
@@ -153,7 +159,7 @@ class Simulator:
             elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
                 self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
                 if self.wait_token(fault.vessel, up=True, timeout=60.0):
-                    self.rejoining.add(fault.vessel)
+                    self.barrier.rejoining.add(fault.vessel)
                 self.fault_stage[i] = 2
 
     def elect(self, alive: tuple[str, ...]) -> None:
@@ -166,8 +172,7 @@ class Simulator:
     def run(self, progress: Callable[[float, float], None] | None = None) -> dict:
         """Run the scenario to its end; write the run directory; return metrics."""
         self.start()
-        commands, obstacles = self.commands, self.obstacle_reports
-        self.wait_for_nodes(commands, obstacles)
+        self.wait_for_nodes()
         started = time.monotonic()
         world, run = self.world, self.scenario.run
         while True:
@@ -177,12 +182,9 @@ class Simulator:
             self.elect(waiting)
             if self.realtime:
                 while time.monotonic() < started + t / self.realtime:
-                    self._take(self.inbox.get(max(0.0, started + t / self.realtime - time.monotonic())), commands, obstacles)
+                    self.poll(max(0.0, started + t / self.realtime - time.monotonic()))
             self.publish_tick(k, t, waiting)
-            tick_cmds = self.collect(k, t, waiting, commands, obstacles, started)
-            obs = obstacles.pop(k)
-            for old in [j for j in obstacles if j < k]:
-                del obstacles[old]
+            tick_cmds, obs = self.collect(k, t, waiting, started)
             targets = {}
             for vessel, cmd in tick_cmds.items():
                 world.command(vessel, (cmd.delta, cmd.n))
@@ -196,58 +198,41 @@ class Simulator:
             world.advance(obs.circles, obs.ids)
         wall = time.monotonic() - started
         self.finished = True
-        self.bus.publish(self.keys.clock, messages.Tick(NAME, world.k, world.t, (), done=True))
+        self.bus.publish(self.keys.clock, messages.Tick(sender=NAME, k=world.k, t=world.t, alive=(), done=True))
         self.collect_stats()
         return self.finish(wall)
 
     def publish_tick(self, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
         """The tick and every vessel's state (or only some vessels', when resending)."""
         world = self.world
-        self.bus.publish(self.keys.clock, messages.Tick(NAME, k, t, waiting))
+        self.bus.publish(self.keys.clock, messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
         for vessel in self.agent_ids:
             if only is None or vessel in only:
                 ids, rows = world.contacts(vessel)
-                self.bus.publish(self.keys.state(vessel), messages.State(NAME, k, t, vessel, world.states[world.index(vessel)], tuple(ids), rows))
+                x = world.states[world.index(vessel)]
+                state = messages.State(sender=NAME, k=k, t=t, vessel=vessel, x=x, contact_ids=tuple(ids), contacts=rows)
+                self.bus.publish(self.keys.state(vessel), state)
 
-    def collect(self, k: int, t: float, waiting: tuple[str, ...], commands: dict, obstacles: dict, started: float) -> dict[str, messages.Command]:
-        """The commands of tick k: every live agent's (lockstep) or what came by the deadline.
-
-        In lockstep, an agent that has not answered for `RESEND` s gets the tick again (a
-        node that has just thawed may have missed it while its links came back), and one
-        that has just rejoined is waited for even if its token flickers meanwhile.
-        """
+    def collect(self, k: int, t: float, waiting: tuple[str, ...], started: float) -> tuple[dict[str, messages.Command], messages.Obstacles]:
+        """Tick k's commands and obstacle report: every live agent's (lockstep), or what came
+        by the tick's wall-clock deadline (realtime)."""
+        deadline = None
         if self.realtime:
             deadline = started + (t + self.scenario.run.control_interval) / self.realtime
-        else:
-            deadline = time.monotonic() + self.step_timeout
-        resend_at = time.monotonic() + RESEND
-        while True:
-            fresh = {v: c for v, c in commands.items() if c.k == k}
-            owed = (self.alive | self.rejoining) - set(fresh)
-            if not self.realtime and k in obstacles and not owed:
-                self.rejoining.clear()
-                return fresh
-            if not self.realtime and time.monotonic() >= resend_at:
-                self.publish_tick(k, t, waiting, only=owed)
-                resend_at = time.monotonic() + RESEND
-            if time.monotonic() >= deadline:
-                late = sorted(v for v in self.alive | self.rejoining if v not in fresh)
-                self.rejoining.clear()
-                if late and not self.realtime:
-                    log.warning("world-sim: tick %d: no command from %s in %.0f s; not waiting for them again", k, late, self.step_timeout)
-                    self.alive -= set(late)
-                if k in obstacles:
-                    return fresh
-                if not self.obstacle_gen_alive:
-                    raise RuntimeError(f"no obstacle report for tick {k}: the obstacle generator is gone")
-            self._take(self.inbox.get(0.05), commands, obstacles)
+        return self.barrier.collect(
+            k,
+            poll=self.poll,
+            resend=lambda owed: self.publish_tick(k, t, waiting, only=owed),
+            generator_alive=lambda: self.obstacle_gen_alive,
+            deadline=deadline,
+        )
 
     def collect_stats(self, timeout: float = 3.0) -> None:
         """Wait briefly for the end-of-run counters of every node still alive."""
         expected = {f"vessel-agent:{v}" for v in self.alive} | ({"obstacle-gen"} if self.obstacle_gen_alive else set())
         deadline = time.monotonic() + timeout
         while not expected <= set(self.stats) and time.monotonic() < deadline:
-            self._take(self.inbox.get(0.05), {}, {})
+            self.poll()
 
     def finish(self, wall: float) -> dict:
         stats = [s for s in self.stats.values()]
@@ -282,7 +267,7 @@ class Simulator:
         return result
 
 
-def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: object) -> dict:
+def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: Any) -> dict:
     """Run the simulator node to the end of the scenario."""
-    return Simulator(bus, scenario, run_name, out_dir, **kw).run()  # type: ignore[arg-type]
+    return Simulator(bus, scenario, run_name, out_dir, **kw).run()
 

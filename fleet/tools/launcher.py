@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fleet.core.params import Scenario
+from fleet.wire import messages
 from fleet.wire.bus import Hub, MemoryBus
 from vessel_agent import node as agent_node
 from world_sim import obstacle_node, sim_node
@@ -37,8 +38,6 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
     control inputs: kill ends the thread, pause withdraws its token and deafens it, restart
     ends it and later starts a fresh agent, as the Zenoh launcher does with signals.
     """
-    from fleet.wire import messages
-
     name = run_name or scenario.run.name
     hub = Hub()
     failures: list[BaseException] = []
@@ -71,7 +70,7 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         if what == "rejoin":
             start_agent(vessel)
         else:
-            agents[vessel].inbox.put("control", {"kill": "kill", "restart": "kill"}.get(what, what))
+            agents[vessel].inbox.put(agent_node.Control({"kill": "kill", "restart": "kill"}.get(what, what)))
 
     viz_thread = None
     if viz != "none":
@@ -214,7 +213,7 @@ def run_zenoh(
     Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
     exit of its own; an agent killed by a signal is a fault the run survives).
     """
-    from fleet.wire import messages, zenoh_bus
+    from fleet.wire import zenoh_bus
 
     name = run_name or f"{scenario.run.name}-{os.getpid()}"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -266,7 +265,7 @@ def run_zenoh(
                     wanted.discard(viz_key)  # a viewer that could not start never holds up the run
                 _check_children(children, during_startup=True)
                 if time.monotonic() - started > startup_timeout:
-                    missing = sorted(k.rsplit("/", 1)[-1] for k in wanted - alive)
+                    missing = sorted(messages.Keys.token_of(k)[1] for k in wanted - alive)
                     raise RuntimeError(f"nodes did not come up within {startup_timeout:.0f} s: {', '.join(missing)}")
                 time.sleep(0.02)
             while sim.proc is not None and sim.proc.poll() is None:
@@ -316,9 +315,9 @@ def run_zenoh(
     return result
 
 
-def _play_fault(event: object, children: list[Child], agent_args: dict[str, list[str]], env: dict[str, str], log_dir: Path) -> None:
+def _play_fault(event: messages.Event, children: list[Child], agent_args: dict[str, list[str]], env: dict[str, str], log_dir: Path) -> None:
     """Carry out a process fault the simulator announced: signals, or a fresh agent."""
-    vessel, what = str(event.data.get("vessel")), str(event.data.get("fault"))  # type: ignore[attr-defined]
+    vessel, what = str(event.data.get("vessel")), str(event.data.get("fault"))
     name = f"vessel-agent:{vessel}"
     if what == "rejoin" and vessel in agent_args:
         generation = sum(ch.name.startswith(name) for ch in children)

@@ -189,7 +189,10 @@ class MemoryBus(Bus):
 
 
 class Inbox:
-    """A node's queue of received messages, filled from bus callbacks, drained by its loop."""
+    """A queue of (tag, message) pairs, filled from bus callbacks, drained by a node's loop.
+
+    The viewer's; the other nodes queue typed items (`fleet.wire.inbox.Inbox`) instead.
+    """
 
     def __init__(self) -> None:
         import queue

@@ -1,6 +1,7 @@
 """Every wire type, the msgpack codec and the key expressions: the one owner of the wire format.
 
-A message is a frozen dataclass with a `KIND` tag. On the wire it is a msgpack map::
+A message is a frozen dataclass, built by keyword; `KINDS` names its tag. On the wire it
+is a msgpack map::
 
     {"v": SCHEMA, "kind": KIND, "from": sender, ...fields}
 
@@ -13,10 +14,12 @@ its key names raises `Rejected`, which the bus counts and drops.
 from __future__ import annotations
 
 from dataclasses import MISSING, dataclass, field, fields
-from typing import Any, ClassVar
+from typing import Any
 
 import msgpack
 import numpy as np
+
+from fleet.core.report import Report
 
 SCHEMA = 1
 
@@ -25,11 +28,10 @@ class Rejected(ValueError):
     """A payload that is not a valid message of the expected kind and sender."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Tick:
     """The simulator opens control tick k at time t; `alive` lists the agents it waits for."""
 
-    KIND: ClassVar[str] = "tick"
     sender: str
     k: int
     t: float
@@ -37,14 +39,13 @@ class Tick:
     done: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class State:
     """One vessel's true state at tick k, and the other vessels it sees by radar.
 
     x: (9,) the model state; contacts: (C, 4) x, y, course, speed, one row per contact_ids.
     """
 
-    KIND: ClassVar[str] = "state"
     sender: str
     k: int
     t: float
@@ -54,11 +55,10 @@ class State:
     contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Obstacles:
     """Every obstacle at tick k: (M, 5) of x, y, radius, vx, vy."""
 
-    KIND: ClassVar[str] = "obstacles"
     sender: str
     k: int
     t: float
@@ -66,14 +66,13 @@ class Obstacles:
     circles: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Command:
     """A vessel's actuator command for tick k and what the decision reports about itself.
 
     delta rad, n r/min; target: (2,) the point it steers for; T: decision time, s.
     """
 
-    KIND: ClassVar[str] = "command"
     sender: str
     k: int
     t: float
@@ -86,41 +85,20 @@ class Command:
     peer_modes: dict[str, str] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class Report:
-    """What a vessel tells its peers at tick k: pose, thruster, plan (J, 2) every plan_step s."""
-
-    KIND: ClassVar[str] = "report"
-    sender: str
-    k: int
-    t: float
-    role: str
-    x: float
-    y: float
-    course: float
-    speed: float
-    n: float
-    arrived: bool
-    plan: np.ndarray
-    plan_step: float
-
-
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Event:
     """Something that happened: collision, goal, formation_change, fault, leader_change."""
 
-    KIND: ClassVar[str] = "event"
     sender: str
     t: float
     kind: str
     data: dict[str, Any] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Stats:
     """A process's counters at the end of a run, and where it ran."""
 
-    KIND: ClassVar[str] = "stats"
     sender: str
     name: str
     pid: int
@@ -128,7 +106,41 @@ class Stats:
     counters: dict[str, Any] = field(default_factory=dict)
 
 
-MESSAGES: dict[str, type] = {m.KIND: m for m in (Tick, State, Obstacles, Command, Report, Event, Stats)}
+@dataclass(frozen=True, kw_only=True)
+class Links:
+    """Which nodes an agent hears, as it announces on `Keys.links`: an `Event` on the wire.
+
+    Over Zenoh a peer is heard once the direct link that carried its token is up, so the
+    simulator lets a (re)joining agent in only when it hears every live agent.
+    """
+
+    vessel: str
+    hears: frozenset[str]
+
+    def event(self) -> Event:
+        """The announcement as the agent publishes it."""
+        return Event(sender=self.vessel, t=0.0, kind="agent_ready", data={"vessel": self.vessel, "hears": sorted(self.hears)})
+
+    @classmethod
+    def of(cls, event: Event) -> Links | None:
+        """An announcement read back from its event; None when it lists no nodes."""
+        hears = event.data.get("hears", [])
+        if not isinstance(hears, list):
+            return None
+        return cls(vessel=str(event.data.get("vessel")), hears=frozenset(str(h) for h in hears))
+
+
+Message = Tick | State | Obstacles | Command | Report | Event | Stats
+KINDS: dict[type, str] = {
+    Tick: "tick",
+    State: "state",
+    Obstacles: "obstacles",
+    Command: "command",
+    Report: "report",
+    Event: "event",
+    Stats: "stats",
+}
+MESSAGES: dict[str, type] = {kind: cls for cls, kind in KINDS.items()}
 
 _SCALARS: dict[str, tuple[type, ...]] = {
     "str": (str,),
@@ -200,10 +212,11 @@ def _wire(name: str) -> str:
 _LAYOUT = {kind: [(f.name, _kind_of(str(f.type)), f) for f in fields(cls)] for kind, cls in MESSAGES.items()}
 
 
-def encode(msg: Any) -> bytes:
+def encode(msg: Message) -> bytes:
     """A message as msgpack bytes."""
-    body: dict[str, Any] = {"v": SCHEMA, "kind": msg.KIND}
-    for name, kind, _ in _LAYOUT[msg.KIND]:
+    tag = KINDS[type(msg)]
+    body: dict[str, Any] = {"v": SCHEMA, "kind": tag}
+    for name, kind, _ in _LAYOUT[tag]:
         body[_wire(name)] = _pack_value(kind, getattr(msg, name))
     return msgpack.packb(body, use_bin_type=True)
 
@@ -226,7 +239,7 @@ def decode(payload: bytes, expect: type | None = None, sender: str | None = None
         raise Rejected(f"unknown kind {kind!r}")
     cls = MESSAGES[kind]
     if expect is not None and cls is not expect:
-        raise Rejected(f"kind {kind!r} on a key for {expect.KIND!r}")
+        raise Rejected(f"kind {kind!r} on a key for {KINDS.get(expect)!r}")
     values: dict[str, Any] = {}
     for name, ftype, f in _LAYOUT[kind]:
         wire = _wire(name)
@@ -259,7 +272,7 @@ def equal(a: Any, b: Any) -> bool:
 
 @dataclass(frozen=True)
 class Keys:
-    """Key expressions of one run, all under ``fleet/<run>/`` (ARCHITECTURE.md, "Keys")."""
+    """Key expressions of one run, all under ``fleet/<run>/``; wildcards have helpers of their own."""
 
     run: str
 
@@ -279,6 +292,18 @@ class Keys:
 
     def report(self, vessel: str) -> str:
         return f"{self.root}/vessel/{vessel}/report"
+
+    @property
+    def all_states(self) -> str:
+        return self.state("*")
+
+    @property
+    def all_commands(self) -> str:
+        return self.command("*")
+
+    @property
+    def all_reports(self) -> str:
+        return self.report("*")
 
     @property
     def obstacles(self) -> str:
@@ -304,9 +329,19 @@ class Keys:
     def alive(self, role: str, name: str) -> str:
         return f"{self.root}/alive/{role}/{name}"
 
+    def alive_any(self, role: str) -> str:
+        """Every liveliness token of one role (``agent``, ``world-sim``, ``obstacle-gen``, ``viz``)."""
+        return self.alive(role, "*")
+
     @property
     def alive_all(self) -> str:
         return f"{self.root}/alive/**"
+
+    @staticmethod
+    def token_of(key: str) -> tuple[str, str]:
+        """The role and name a liveliness key names (``.../alive/<role>/<name>``)."""
+        role, _, name = key.rpartition("/")
+        return role.rpartition("/")[2], name
 
     @staticmethod
     def vessel_of(key: str) -> str | None:

@@ -137,12 +137,15 @@ def garbage(rng: random.Random, key: str) -> list[bytes]:
     import msgpack
     import numpy as np
 
-    report = messages.Report("intruder", 1, 1.0, "leader", 0.0, 0.0, 0.0, 0.0, 0.0, False, np.zeros((3, 2)), 0.5)
+    report = messages.Report(
+        sender="intruder", k=1, t=1.0, role="leader", x=0.0, y=0.0, course=0.0, speed=0.0, n=0.0,
+        arrived=False, plan=np.zeros((3, 2)), plan_step=0.5,
+    )  # fmt: skip
     wrong_version = msgpack.packb({"v": 99, "kind": "tick", "from": "world-sim", "k": 1, "t": 1.0})
     return [
         bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 200))),
         wrong_version,
-        messages.encode(messages.Event("x", 1.0, "goal")),  # a wrong kind for most keys
+        messages.encode(messages.Event(sender="x", t=1.0, kind="goal")),  # a wrong kind for most keys
         messages.encode(report),  # claims to be someone it is not, on a vessel key
         msgpack.packb({"v": 1, "kind": "state", "from": "world-sim", "k": "one"}),
     ]
