@@ -15,6 +15,7 @@ from numpy.testing import assert_allclose
 from fleet.core import geometry
 from fleet.core.model import initial_state
 from fleet.core.params import Comms, Controller, Run, Scenario, Slot, Vessel, VesselModel
+from fleet.core.report import Report
 from fleet.wire import messages
 from fleet.wire.bus import Hub, MemoryBus
 from vessel_agent import pilot
@@ -30,8 +31,11 @@ def plan_along_x(x0: float, y0: float, speed: float, count: int = 31, step: floa
     return np.stack([x0 + speed * step * np.arange(count), np.full(count, y0)], axis=1)
 
 
-def report(t: float, x: float = 100.0, y: float = 0.0, speed: float = 5.0, vid: str = "F") -> pilot.PeerReport:
-    return pilot.PeerReport(vid, t, "follower", x, y, 0.0, speed, 2000.0, False, plan_along_x(x, y, speed), 0.5)
+def report(t: float, x: float = 100.0, y: float = 0.0, speed: float = 5.0, vid: str = "F") -> Report:
+    return Report(
+        sender=vid, k=int(t), t=t, role="follower", x=x, y=y, course=0.0, speed=speed, n=2000.0, arrived=False,
+        plan=plan_along_x(x, y, speed), plan_step=0.5,
+    )
 
 
 def contact(vid: str = "F") -> pilot.Contact:
@@ -159,15 +163,17 @@ def agent_with_reports(latency: float) -> Agent:
     agent = Agent(MemoryBus(Hub(), "test"), sc, "F", "test")
     for k in range(6):
         agent.take(
-            "report",
-            messages.Report(
-                "L", k, float(k), "leader", 10.0 * k, 0.0, 0.0, 10.0, 3000.0, False, plan_along_x(10.0 * k, 0.0, 10.0), 0.5
-            ),
+            Report(
+                sender="L", k=k, t=float(k), role="leader", x=10.0 * k, y=0.0, course=0.0, speed=10.0, n=3000.0,
+                arrived=False, plan=plan_along_x(10.0 * k, 0.0, 10.0), plan_step=0.5,
+            )
         )
     state = initial_state(-40.0, 0.0, 0.0)
-    agent.states[5] = messages.State("sim", 5, 5.0, "F", state, ("L",), np.array([[50.0, 0.0, 0.0, 10.0]]))
-    agent.ticks[5] = messages.Tick("sim", 5, 5.0, ("L", "F"))
-    agent.obstacles[5] = messages.Obstacles("sim", 5, 5.0, (), np.zeros((0, 5)))
+    agent.states[5] = messages.State(
+        sender="sim", k=5, t=5.0, vessel="F", x=state, contact_ids=("L",), contacts=np.array([[50.0, 0.0, 0.0, 10.0]])
+    )
+    agent.ticks[5] = messages.Tick(sender="sim", k=5, t=5.0, alive=("L", "F"))
+    agent.obstacles[5] = messages.Obstacles(sender="sim", k=5, t=5.0, ids=(), circles=np.zeros((0, 5)))
     return agent
 
 

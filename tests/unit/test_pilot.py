@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose
 
 from fleet.core.model import initial_state, steady_surge
 from fleet.core.params import Controller, Slot, Vessel, VesselModel
+from fleet.core.report import Report
 from vessel_agent import pilot
 
 P = VesselModel()
@@ -35,10 +36,12 @@ def cruising(x: float, y: float, n: float) -> np.ndarray:
 
 def report(
     vid: str, t: float, role: str, x: float, y: float, n: float = 0.0, speed: float = 0.0, arrived: bool = False
-) -> pilot.PeerReport:
+) -> Report:
     """A peer's report sent at t: at (x, y), course 0, planned straight on at `speed` for 15 s."""
     plan = np.stack([x + speed * 0.5 * np.arange(31), np.full(31, y)], axis=1)
-    return pilot.PeerReport(vid, t, role, x, y, 0.0, speed, n, arrived, plan, 0.5)
+    return Report(
+        sender=vid, k=int(t), t=t, role=role, x=x, y=y, course=0.0, speed=speed, n=n, arrived=arrived, plan=plan, plan_step=0.5
+    )
 
 
 def leader_pilot(max_rpm: float | None = None, followers: tuple[Vessel, ...] = ()) -> pilot.Pilot:
@@ -49,7 +52,7 @@ def leader_pilot(max_rpm: float | None = None, followers: tuple[Vessel, ...] = (
 
 def snap(t: float, state: np.ndarray, role: str, reports=(), obstacles=None, live=()) -> pilot.Snapshot:
     obstacles = np.zeros((0, 5)) if obstacles is None else np.asarray(obstacles, dtype=float)
-    return pilot.Snapshot(t, state, obstacles, {}, {r.id: r for r in reports}, role, "L", frozenset(live))
+    return pilot.Snapshot(t, state, obstacles, {}, {r.sender: r for r in reports}, role, "L", frozenset(live))
 
 
 def test_leader_alone_heading_for_its_goal_keeps_course_at_its_limit():
@@ -113,7 +116,7 @@ def follower_pilot(slot: Slot) -> pilot.Pilot:
     return pilot.Pilot(me, C, 1.0, base_slot=slot, fleet_goal=GOAL, fleet=(vessel("L", "leader"), me), leader_rpm=4000.0)
 
 
-def leader_at_100() -> pilot.PeerReport:
+def leader_at_100() -> Report:
     """The leader's report from t = 9 s: at (100, 0), course 0, planned at 5 m/s along +x."""
     return report("L", 9.0, "leader", 100.0, 0.0, n=3000.0, speed=5.0)
 
