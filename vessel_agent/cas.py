@@ -103,9 +103,6 @@ def decide(
     tracks, radii = obstacle_tracks(near, [], times, own_radius)
     do = cost.safety(traj, tracks, radii, c.safety_range, own_radius)
     clearance = do
-    if c.lookahead > 0.0 and len(near):
-        at_end = geometry.move(near, c.horizon)
-        do = np.minimum(do, cost.heading_clearance(traj, at_end, own_radius, c.lookahead))
     if peers:
         # Peers are internal obstacles (sec. IV-C), but a formation keeps them within d_r all
         # the time: counted at full range they would push every follower away from its own

@@ -105,31 +105,6 @@ def choose(terms: np.ndarray, weights: np.ndarray, keep: np.ndarray, speed: np.n
     return int(best[np.argmin(speed[best])]), True
 
 
-def heading_clearance(traj: np.ndarray, circles: np.ndarray, own_radius: float, cap: float) -> np.ndarray:
-    """How far each rollout's final course runs clear before it meets an obstacle, m (<= cap).
-
-    The paper's f2 looks only along the predicted path. A vessel that has slowed in front of
-    an obstacle barely turns within the horizon, so every candidate then has nearly the same
-    do and the attainability term keeps it pointed at the obstacle while it creeps closer
-    (seen on a dense field). Casting the end course forward as a ray gives f2 the missing
-    gradient: candidates that end pointed past the obstacle read clearer than those that
-    end pointed at it. traj: (K, S+1, 9); circles: (M, 3) at the horizon -> (K,).
-    """
-    if len(circles) == 0 or cap <= 0.0:
-        return np.full(traj.shape[0], np.inf)
-    end = traj[:, -1]
-    ahead = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
-    ux, uy = np.cos(ahead), np.sin(ahead)
-    wx = circles[None, :, 0] - end[:, X, None]
-    wy = circles[None, :, 1] - end[:, Y, None]
-    along = wx * ux[:, None] + wy * uy[:, None]  # (K, M)
-    reach2 = (circles[None, :, 2] + own_radius) ** 2
-    perp2 = wx * wx + wy * wy - along * along
-    hit = (along > 0.0) & (perp2 < reach2)
-    dist = np.where(hit, along - np.sqrt(np.maximum(reach2 - perp2, 0.0)), np.inf)
-    return np.minimum(np.maximum(dist, 0.0).min(axis=1), cap)
-
-
 def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, inflate: float, course: float, reach: float) -> np.ndarray:
     """The point to steer for: the target, or a tangent past the first circle that blocks it.
 

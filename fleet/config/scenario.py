@@ -355,7 +355,6 @@ def _controller(t: _Table | None) -> Controller:
         deform_spacing=t.number("deform_spacing", d.deform_spacing, NON_NEGATIVE),
         peer_margin=t.number("peer_margin", d.peer_margin, NON_NEGATIVE),
         peer_range=t.number("peer_range", d.peer_range, POSITIVE),
-        lookahead=t.number("lookahead", d.lookahead, NON_NEGATIVE),
         detour=t.boolean("detour", d.detour),
         follow_trail=t.boolean("follow_trail", d.follow_trail),
         lag_tolerance=t.number("lag_tolerance", d.lag_tolerance, NON_NEGATIVE),

@@ -77,7 +77,6 @@ class Controller:
     follow_trail: bool = True  # a follower whose sub-target is behind land sails in the leader's wake
     detour: bool = True  # whoever leads aims f1 past a circle that blocks the line to its goal
     detour_margin: float = 20.0  # m added to a circle (and the hull) when aiming past it
-    lookahead: float = 200.0  # m: cast the end course this far in the safety term; 0 = the paper's f2
     peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)
     report_timeout: float = 5.0  # s: a peer report older than this is stale
     command_timeout: float = 3.0  # s: the plant winds the thruster down after this
