@@ -9,7 +9,7 @@ import numpy as np
 from fleet.core import geometry
 from fleet.core.model import X, Y, rollout, steady_surge
 from fleet.core.params import Controller, VesselModel
-from vessel_agent import control_set, cost
+from vessel_agent import control_set, cost, terms
 
 
 @dataclass(frozen=True)
@@ -30,35 +30,40 @@ class Decision:
     """What one decision chose and why.
 
     command: (delta rad, n r/min); plan: (S+1, 2) the chosen predicted positions, with
-    `plan_step` s between them; terms: the chosen candidate's (f1, f2, f3, f4); do: its
-    least obstacle distance; candidates: K; pruned: how many eq. 9 removed.
+    `plan_step` s between them; terms: the chosen candidate's score of each term by name
+    (`vessel_agent.terms.NAMES`); do: its f2, the least obstacle distance; candidates: K;
+    pruned: how many eq. 9 removed.
     """
 
     command: tuple[float, float]
     plan: np.ndarray
     plan_step: float
-    terms: tuple[float, float, float, float]
+    terms: dict[str, float]
     do: float
     candidates: int
     pruned: int
     fallback: bool
 
 
-def obstacle_tracks(
-    obstacles: np.ndarray, peers: list[Peer], times: np.ndarray, own_radius: float
-) -> tuple[np.ndarray, np.ndarray]:
+def obstacle_tracks(obstacles: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Obstacle centres at the rollout's times and their radii.
 
-    obstacles: (M, 5) of x, y, radius, vx, vy; times: (S+1,) -> (S+1, M+P, 2), (M+P,).
+    obstacles: (M, 5) of x, y, radius, vx, vy; times: (S+1,) -> (S+1, M, 2), (M,).
+    """
+    if len(obstacles) == 0:
+        return np.zeros((len(times), 0, 2)), np.zeros(0)
+    return geometry.move(obstacles, times)[:, :, :2], obstacles[:, 2]
+
+
+def peer_tracks(peers: list[Peer], times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Peer centres at the rollout's times and their radii: (S+1,) -> (S+1, P, 2), (P,).
+
     A peer's radius is its hull radius plus the controller's peer margin.
     """
-    moved = geometry.move(obstacles, times)[:, :, :2] if len(obstacles) else np.zeros((len(times), 0, 2))
-    radii = obstacles[:, 2] if len(obstacles) else np.zeros(0)
     if not peers:
-        return moved, radii
-    peer_tracks = np.stack([geometry.resample_track(pr.times, pr.track, times) for pr in peers], axis=1)
-    peer_radii = np.array([pr.radius for pr in peers])
-    return np.concatenate([moved, peer_tracks], axis=1), np.concatenate([radii, peer_radii])
+        return np.zeros((len(times), 0, 2)), np.zeros(0)
+    track = np.stack([geometry.resample_track(pr.times, pr.track, times) for pr in peers], axis=1)
+    return track, np.array([pr.radius for pr in peers])
 
 
 def relevant(obstacles: np.ndarray, position: np.ndarray, reach: float, d_r: float) -> np.ndarray:
@@ -92,6 +97,7 @@ def decide(
 
     state: (9,); target: (2,) m; obstacles: (M, 5) detected circles with velocities;
     peers: internal obstacles (followers only); n_max: the leader's thrust limit (eq. 20).
+    One rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
     ramp_from = last_command[0] if c.steering == "ramp" else None
@@ -100,40 +106,25 @@ def decide(
     own_radius = p.length / 2.0
     reach = max(steady_surge(p.max_rpm, p), float(np.hypot(state[3], state[4]))) * c.horizon
     near = relevant(obstacles, state[:2], reach, c.safety_range)
-    tracks, radii = obstacle_tracks(near, [], times, own_radius)
-    do = cost.safety(traj, tracks, radii, c.safety_range, own_radius)
-    clearance = do
-    if peers:
-        # Peers are internal obstacles (sec. IV-C), but a formation keeps them within d_r all
-        # the time: counted at full range they would push every follower away from its own
-        # formation. A peer counts only inside `peer_range`, scaled so that at that range it
-        # reads d_r and the term stays continuous; pruning (eq. 9) uses the true distance.
-        peer_tracks, peer_radii = obstacle_tracks(np.zeros((0, 5)), peers, times, own_radius)
-        gap = cost.safety(traj, peer_tracks, peer_radii, c.safety_range, own_radius)
-        do = np.minimum(do, gap * (c.safety_range / c.peer_range))
-        clearance = np.minimum(clearance, gap)
-
     aim = np.asarray(target, dtype=float)
     if detour and len(near):
         still = near[(near[:, 3] == 0.0) & (near[:, 4] == 0.0)]
         heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
-    terms = np.stack(
-        [
-            cost.attainability(traj, aim),
-            np.minimum(do, c.safety_range),
-            cost.stability(cmds, p.max_delta),
-            cost.rapidity(traj),
-        ]
-    )
-    keep = cost.admissible(traj, clearance, p)
-    best, fallback = cost.choose(terms, np.array([c.weights.attainability, c.weights.safety, c.weights.stability, c.weights.rapidity]), keep, terms[3])
+
+    objective = terms.Objective.of(c, p)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius)
+    ctx = terms.measure(ctx, objective.sources)
+    scores = terms.scores(objective.terms, ctx)
+    keep = objective.pruning.keep(ctx)
+    j = terms.combine(scores, objective.weights, keep)
+    best, fallback = cost.choose(j, keep, scores["safety"], scores["rapidity"])
     return Decision(
         command=(float(cmds[best, 0]), float(cmds[best, 1])),
         plan=traj[best, :, [X, Y]].T.copy(),
         plan_step=float(times[1] - times[0]),
-        terms=tuple(float(t) for t in terms[:, best]),  # type: ignore[arg-type]
-        do=float(terms[1, best]),
+        terms={name: float(score[best]) for name, score in scores.items()},
+        do=float(scores["safety"][best]),
         candidates=len(cmds),
         pruned=int((~keep).sum()),
         fallback=fallback,

@@ -1,9 +1,12 @@
-"""The four cost terms, pruning, normalisation and the choice (eq. 8-11).
+"""The paper's cost terms, pruning, normalisation and the choice, as plain functions (eq. 8-11).
 
 Every term scores the same batch of K candidate rollouts; all four are "greater is better".
+`vessel_agent.terms` binds them to their parameters and names.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -81,26 +84,26 @@ def normalise(term: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return shifted / total
 
 
-def score(terms: np.ndarray, weights: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """J = sum_i w_i f_i / sum f_i over the kept candidates (eq. 10-11): (4, K) -> (K,).
+def score(terms: Sequence[np.ndarray], weights: Sequence[float], keep: np.ndarray) -> np.ndarray:
+    """J = sum_i w_i f_i / sum f_i over the kept candidates (eq. 10-11): T terms of (K,) -> (K,).
 
-    Pruned candidates score -inf.
+    The terms are added in the order given (`vessel_agent.terms.combine` pairs them with
+    their weights by name). Pruned candidates score -inf.
     """
-    j = np.zeros(terms.shape[1])
-    for w, term in zip(weights, terms):
+    j = np.zeros(len(keep))
+    for w, term in zip(weights, terms, strict=True):
         j += w * normalise(term, keep)
     return np.where(keep, j, -np.inf)
 
 
-def choose(terms: np.ndarray, weights: np.ndarray, keep: np.ndarray, speed: np.ndarray) -> tuple[int, bool]:
-    """Index of the best candidate and whether the fallback chose it.
+def choose(j: np.ndarray, keep: np.ndarray, do: np.ndarray, speed: np.ndarray) -> tuple[int, bool]:
+    """Index of the best candidate by J (K,) and whether the fallback chose it.
 
-    When eq. 9 prunes every candidate the CAS still acts: the safest candidate (largest do,
-    then lowest predicted speed) wins.
+    When eq. 9 prunes every candidate the CAS still acts: the safest candidate (largest
+    do, then lowest predicted speed) wins. do, speed: (K,) m, m/s.
     """
     if keep.any():
-        return int(np.argmax(score(terms, weights, keep))), False
-    do = terms[1]
+        return int(np.argmax(j)), False
     best = np.flatnonzero(do >= do.max() - 1e-9)
     return int(best[np.argmin(speed[best])]), True
 

@@ -26,6 +26,7 @@ from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
+from vessel_agent.terms import NAMES
 
 
 @dataclass(frozen=True)
@@ -321,7 +322,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     if arrived:
         # Inside the end area: thruster to zero, rudder amidships (NOTES.md); the plan shows the drift.
         plan = rollout(snap.state, np.array([[0.0, 0.0]]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
-        decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), (0.0, 0.0, 0.0, 0.0), c.safety_range, 1, 0, False)
+        decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), dict.fromkeys(NAMES, 0.0), c.safety_range, 1, 0, False)
     else:
         last = memory.last_command if memory.last_command is not None else (float(snap.state[6]), float(snap.state[8]))
         # Followers steer for sub-targets that move with the leader (and for its wake when

@@ -52,20 +52,23 @@ def test_score_and_choose_pick_the_weighted_best():
     j = cost.score(terms, np.array([1.0, 2.0, 0.3, 2.0]), keep)
     # A: 1*0.75 + 2*0.25 + 0.3*0.5 + 2*0.5 = 2.4 ; B: 1*0.25 + 2*0.75 + 0.15 + 1.0 = 2.9
     assert_allclose(j, [2.4, 2.9])
-    assert cost.choose(terms, np.array([1.0, 2.0, 0.3, 2.0]), keep, terms[3]) == (1, False)
+    assert cost.choose(j, keep, terms[1], terms[3]) == (1, False)
 
 
 def test_pruned_candidates_never_win():
     terms = np.array([[3.0, 1.0], [50.0, 150.0], [0.5, 0.5], [9.0, 9.0]])
     keep = np.array([True, False])
-    assert cost.choose(terms, np.ones(4), keep, terms[3]) == (0, False)
+    j = cost.score(terms, np.ones(4), keep)
+    # B would win on f2 (0.75 against 0.25) but is pruned: J = -inf
+    assert j[1] == -np.inf
+    assert cost.choose(j, keep, terms[1], terms[3]) == (0, False)
 
 
 def test_fallback_when_everything_is_pruned_takes_the_safest_then_slowest():
-    terms = np.array([[3.0, 1.0, 2.0], [5.0, 8.0, 8.0], [0.5, 0.5, 0.5], [9.0, 7.0, 3.0]])
+    do, speed = np.array([5.0, 8.0, 8.0]), np.array([9.0, 7.0, 3.0])
     keep = np.zeros(3, dtype=bool)
     # do = 8 for candidates 1 and 2; the slower (3 m/s) wins
-    assert cost.choose(terms, np.ones(4), keep, terms[3]) == (2, True)
+    assert cost.choose(np.full(3, -np.inf), keep, do, speed) == (2, True)
 
 
 def test_stop_distance_prunes_fast_candidates_near_obstacles():
