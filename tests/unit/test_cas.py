@@ -69,7 +69,11 @@ def test_open_water_target_dead_ahead_keeps_course_at_full_thrust():
     assert d.command == (0.0, 4000.0)
     assert (d.candidates, d.pruned, d.fallback) == (55, 0, False)
     # f4: already at u = T(4000)/d11 with the thruster held there, the speed stays 11.0996 m/s
-    assert_allclose(d.terms, [math.pi, 200.0, math.radians(30.0), U_FULL], rtol=1e-6)
+    assert_allclose(
+        [d.terms[n] for n in ("attainability", "safety", "stability", "rapidity")],
+        [math.pi, 200.0, math.radians(30.0), U_FULL],
+        rtol=1e-6,
+    )
     # plan: 31 points 0.5 s apart; 15 s * 11.0996 m/s = 166.494 m straight along +x
     assert d.plan.shape == (31, 2) and d.plan_step == 0.5
     assert_allclose(d.plan[-1], [15.0 * U_FULL, 0.0], atol=1e-3)
@@ -92,7 +96,7 @@ def test_obstacle_to_port_of_the_track_turns_to_starboard():
     # psi grows with +delta (yaw_sign +1): away from a circle at +y means delta < 0, here the
     # full 5 deg a second, which leaves f3 = 30 - 5 = 25 deg
     assert port.command[0] == pytest.approx(-math.radians(5.0))
-    assert port.terms[2] == pytest.approx(math.radians(25.0))
+    assert port.terms["stability"] == pytest.approx(math.radians(25.0))
     assert port.plan[-1, 1] < 0.0
     # the chosen plan's least edge gap is positive (it clears the circle) and is its do
     gap = np.hypot(port.plan[:, 0] - 200.0, port.plan[:, 1] - 15.0).min() - 30.0 - 3.51
@@ -118,7 +122,7 @@ def test_obstacle_dead_ahead_steers_off_the_line():
     assert abs(d.command[0]) == pytest.approx(math.radians(5.0))
     assert d.do > 0.0 and not d.fallback
     # f1 < pi: the turned course no longer points at the target
-    assert d.terms[0] < math.pi - 0.5
+    assert d.terms["attainability"] < math.pi - 0.5
 
 
 def test_fallback_when_every_candidate_is_pruned_at_rest():
@@ -132,7 +136,7 @@ def test_fallback_when_every_candidate_is_pruned_at_rest():
     assert (d.candidates, d.pruned) == (55, 55)
     assert d.command[1] == 0.0
     assert d.do == pytest.approx(-4.51)
-    assert d.terms[3] == 0.0
+    assert d.terms["rapidity"] == 0.0
 
 
 def test_fallback_at_full_speed_close_ahead():
