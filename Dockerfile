@@ -12,7 +12,7 @@
 # Never --pull: with the local base there is no registry to pull from.
 #
 # Targets: `node` (no rerun: what every simulation node runs) and `viz` (node + rerun-sdk,
-# for `python -m fleet.viewer.viz`). Written for the classic builder and BuildKit alike (no
+# for `python -m fleet.viewer`). Written for the classic builder and BuildKit alike (no
 # `# syntax=` line: that would pull a frontend image; no RUN --mount). The legacy builder
 # builds every stage up to the target in file order, so `viz` stays last.
 
@@ -99,4 +99,4 @@ WORKDIR /opt/fleet
 # Rerun web viewer (HTTP) and the gRPC port the viewer reads from.
 EXPOSE 9090 9876
 ENTRYPOINT ["/usr/local/bin/fleet-entrypoint"]
-CMD ["python", "-m", "fleet.viewer.viz", "--help"]
+CMD ["python", "-m", "fleet.viewer", "--help"]

@@ -116,8 +116,8 @@ services:
     hostname: viz
     depends_on: [world-sim]
     command: >-
-      python -m fleet.viewer.viz --mode web --run ${FLEET_RUN:-paper-test-1}
-      --session-mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
+      python -m fleet.viewer --viewer web --run ${FLEET_RUN:-paper-test-1}
+      --mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
       --linger ${FLEET_VIZ_LINGER:-120} ${FLEET_VIZ_ARGS:-}
     networks: [fleet, viz-public]
     ports:

@@ -108,12 +108,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.bus == "memory":
             from fleet.tools.launcher import run_memory
 
-            result = run_memory(sc, out, progress, viz=args.viz)
+            result = run_memory(sc, out, progress, viz=args.viewer)
         else:
             from fleet.tools.launcher import run_zenoh
 
             topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
-            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viz, topology=topology)
+            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viewer, topology=topology)
     except KeyboardInterrupt:
         progress.close()
         print("fleet: interrupted; every node stopped", file=sys.stderr)
@@ -178,7 +178,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="run directory (default runs/<scenario>-<timestamp>)")
     run.add_argument("--bus", choices=("zenoh", "memory"), default="zenoh")
     run.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="SCALE")
-    run.add_argument("--viz", choices=("none", "spawn", "web", "rrd"), default="none")
+    run.add_argument("--viewer", choices=("none", "spawn", "web", "rrd"), default="none", help="Rerun viewer of the run (default none)")
     run.add_argument("--seed", type=int)
     run.add_argument(
         "--topology",

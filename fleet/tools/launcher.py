@@ -75,7 +75,7 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
 
     viz_thread = None
     if viz != "none":
-        from fleet.viewer import viz as viz_node
+        from fleet.viewer import node as viz_node
 
         viz_thread = viz_node.start_memory(hub, scenario, name, viz, out_dir)  # waits for its token; never raises
     control = MemoryBus(hub, "launcher")
@@ -230,15 +230,15 @@ def run_zenoh(
     children += extra_children or []
     viz_child = None
     if viz != "none":
-        from fleet.viewer import viz as viz_node
+        from fleet.viewer import node as viz_node
+        from fleet.viewer import sinks as viz_sinks
 
-        viz_bus = [a if a != "--mode" else "--session-mode" for a in common]  # the viz's --mode is its viewer
-        viz_args = ["--mode", viz, "--out", str(out_dir), *viz_bus]
+        viz_args = ["--viewer", viz, "--out", str(out_dir), *common]
         if viz == "web":
-            grpc_port, web_port = viz_node.free_port(), viz_node.free_port()
+            grpc_port, web_port = viz_sinks.free_port(), viz_sinks.free_port()
             viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
-            print(f"fleet: web viewer at {viz_node.web_url(web_port, grpc_port)}", file=sys.stderr)
-        viz_child = Child(viz_node.NAME, node_argv("fleet.viewer.viz", *viz_args), optional=True)
+            print(f"fleet: web viewer at {viz_sinks.web_url(web_port, grpc_port)}", file=sys.stderr)
+        viz_child = Child(viz_node.NAME, node_argv("fleet.viewer", *viz_args), optional=True)
         children.append(viz_child)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)

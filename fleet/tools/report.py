@@ -25,7 +25,7 @@ import numpy as np
 from fleet.config import scenario as scenario_io
 from fleet.core import formation, metrics
 from fleet.core.params import Scenario
-from fleet.viewer.viz import DYNAMIC_OBSTACLE_COLOR, PLAN_COLOR, STATIC_OBSTACLE_COLOR, vessel_colors
+from fleet.viewer.styles import DYNAMIC_OBSTACLE_COLOR, PLAN_COLOR, STATIC_OBSTACLE_COLOR, vessel_colors
 from world_sim import obstacles as obstacle_field
 
 log = logging.getLogger(__name__)
@@ -92,14 +92,14 @@ def load_run(run_dir: Path) -> Run:
     rrd = run_dir / "recording.rrd"
     if rrd.is_file():
         try:
-            from fleet.viewer import viz
+            from fleet.viewer import recording
 
-            run.plans = viz.read_plans(rrd)
+            run.plans = recording.read_plans(rrd)
             run.plans_note = "predicted trajectories (green) from recording.rrd"
         except Exception as exc:  # no rerun here, or an unreadable file: draw without plans
             run.plans_note = f"no predicted trajectories: recording.rrd could not be read ({type(exc).__name__})"
     else:
-        run.plans_note = "no predicted trajectories: the run has no recording.rrd (run it with --viz rrd to get them)"
+        run.plans_note = "no predicted trajectories: the run has no recording.rrd (run it with --viewer rrd to get them)"
     return run
 
 

@@ -1,4 +1,4 @@
-"""The viz node on the in-memory bus: what it records, that it never holds up a run, and
+"""The viewer node on the in-memory bus: what it records, that it never holds up a run, and
 (where Chromium is installed) that the web viewer draws the map."""
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ import pytest
 
 from fleet.config import scenario as scenario_io
 from fleet.core.params import Scenario
-from fleet.viewer import viz
+from fleet.viewer import node as viewer_node
+from fleet.viewer import sinks, styles
+from fleet.viewer.recording import RECORDING, TIMELINE, entity_name, read_plans, read_scalars
 from fleet.wire.bus import Hub, MemoryBus
 from fleet.wire.messages import Keys
 from vessel_agent import node as agent_node
@@ -38,9 +40,9 @@ def short(name: str, duration: float = 30.0) -> Scenario:
 
 
 def run_with_viz(
-    sc: Scenario, out: Path, mode: str = "rrd", viz_join: float = 20.0, **options: object
+    sc: Scenario, out: Path, viewer: str = "rrd", viz_join: float = 20.0, **options: object
 ) -> tuple[dict, threading.Thread]:
-    """Every node of a run on one hub, as `run_memory` does, plus the viz node in a thread."""
+    """Every node of a run on one hub, as `run_memory` does, plus the viewer node in a thread."""
     hub, name = Hub(), sc.run.name
     threads = []
 
@@ -56,8 +58,8 @@ def run_with_viz(
     threads.append(node(lambda b: obstacle_node.run(b, sc, name), MemoryBus(hub, obstacle_node.NAME)))
     for v in sc.vessels:
         threads.append(node(lambda b, vid=v.id: agent_node.run(b, sc, vid, name), MemoryBus(hub, f"vessel-agent:{v.id}")))
-    viz_thread = viz.start_memory(hub, sc, name, mode, out, **options)
-    assert viz_thread.is_alive(), "the viz node did not come up"
+    viz_thread = viewer_node.start_memory(hub, sc, name, viewer, out, **options)
+    assert viz_thread.is_alive(), "the viewer node did not come up"
     sim_bus = MemoryBus(hub, sim_node.NAME)
     sim = sim_node.Simulator(sim_bus, sc, name, out)
     for th in threads:
@@ -86,7 +88,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Scenario, Path, 
 
 def test_recording_has_every_vessel_and_obstacle_on_sim_time(recorded: tuple[Scenario, Path, dict, float]) -> None:
     sc, out, _, _ = recorded
-    rrd = out / viz.RECORDING
+    rrd = out / RECORDING
     assert rrd.is_file() and rrd.stat().st_size > 0
     from rerun.chunk import RrdReader
 
@@ -98,7 +100,7 @@ def test_recording_has_every_vessel_and_obstacle_on_sim_time(recorded: tuple[Sce
 
     def on_sim_time(entity: str) -> None:
         assert entity in found, f"no entity {entity}"
-        assert viz.TIMELINE in found[entity], f"{entity} has no data on {viz.TIMELINE}: {sorted(found[entity])}"
+        assert TIMELINE in found[entity], f"{entity} has no data on {TIMELINE}: {sorted(found[entity])}"
 
     for v in sc.vessels:
         base = f"/map/world/vessels/{v.id}"
@@ -116,7 +118,7 @@ def test_recording_has_every_vessel_and_obstacle_on_sim_time(recorded: tuple[Sce
     moving = {m.id for m in sc.dynamic}
     assert moving, "the scenario should have moving obstacles"
     for ident in field.ids:
-        entity = f"/map/world/obstacles/{viz.entity_name(ident)}"
+        entity = f"/map/world/obstacles/{entity_name(ident)}"
         assert entity in found, f"no entity for obstacle {ident}"
         if ident in moving:
             on_sim_time(entity)
@@ -134,7 +136,7 @@ def test_recorded_series_match_the_simulator(recorded: tuple[Scenario, Path, dic
         for q, col in (("V", "V"), ("n", "n_rpm"), ("delta", "delta_deg"), ("D", "D"), ("E", "E")):
             if q == "E" and v.role != "follower":
                 continue
-            t, values = viz.read_scalars(out / viz.RECORDING, f"series/{q}/{v.id}")
+            t, values = read_scalars(out / RECORDING, f"series/{q}/{v.id}")
             assert len(t) == len(mine), f"{q}/{v.id}: {len(t)} points for {len(mine)} ticks"
             np.testing.assert_allclose(t, [float(r["t"]) for r in mine])
             np.testing.assert_allclose(values, [float(r[col]) for r in mine], atol=2e-6, err_msg=f"{q}/{v.id}")
@@ -142,7 +144,7 @@ def test_recorded_series_match_the_simulator(recorded: tuple[Scenario, Path, dic
 
 def test_plans_read_back_for_the_report(recorded: tuple[Scenario, Path, dict, float]) -> None:
     sc, out, _, _ = recorded
-    plans = viz.read_plans(out / viz.RECORDING)
+    plans = read_plans(out / RECORDING)
     assert set(plans) == {v.id for v in sc.vessels}
     t, plan = plans[sc.leader.id][0]
     assert t == 0.0 and plan.ndim == 2 and plan.shape[1] == 2 and len(plan) > 2
@@ -164,13 +166,13 @@ def test_spawn_without_a_display_records_and_does_not_hang(
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     sc = short("paper-test-1", 10.0)
     started = time.monotonic()
-    _, thread = run_with_viz(sc, tmp_path, "spawn", viewer_port=viz.free_port())
+    _, thread = run_with_viz(sc, tmp_path, "spawn", viewer_port=sinks.free_port())
     assert not thread.is_alive()
     assert time.monotonic() - started < 60
     err = capfd.readouterr().err
     lines = [ln for ln in err.splitlines() if "cannot start the spawn viewer" in ln]
     assert len(lines) == 1 and "DISPLAY" in lines[0], err
-    assert (tmp_path / viz.RECORDING).stat().st_size > 0
+    assert (tmp_path / RECORDING).stat().st_size > 0
 
 
 def test_node_ends_when_the_simulator_token_drops(tmp_path: Path) -> None:
@@ -179,27 +181,28 @@ def test_node_ends_when_the_simulator_token_drops(tmp_path: Path) -> None:
     hub = Hub()
     sim = MemoryBus(hub, sim_node.NAME)
     sim.token(Keys(sc.run.name).alive("world-sim", sim_node.NAME))
-    thread = viz.start_memory(hub, sc, sc.run.name, "rrd", tmp_path)
+    thread = viewer_node.start_memory(hub, sc, sc.run.name, "rrd", tmp_path)
     time.sleep(0.3)
     sim.close()
     thread.join(timeout=15)
     assert not thread.is_alive()
-    assert (tmp_path / viz.RECORDING).is_file()
+    assert (tmp_path / RECORDING).is_file()
 
 
-def test_bad_mode_and_rrd_without_a_directory_are_refused() -> None:
+def test_bad_viewer_and_rrd_without_a_directory_are_refused() -> None:
     sc = short("paper-test-1", 10.0)
     bus = MemoryBus(Hub(), "viz")
     with pytest.raises(ValueError, match="expected one of"):
-        viz.Visualiser(bus, sc, "x", "window", None)
+        viewer_node.Visualiser(bus, sc, "x", "window", None)
     with pytest.raises(ValueError, match="needs an output directory"):
-        viz.Visualiser(bus, sc, "x", "rrd", None)
+        viewer_node.Visualiser(bus, sc, "x", "rrd", None)
 
 
-def test_python_m_fleet_viz_help() -> None:
-    out = subprocess.run([sys.executable, "-m", "fleet.viewer.viz", "--help"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+def test_python_m_fleet_viewer_help() -> None:
+    out = subprocess.run([sys.executable, "-m", "fleet.viewer", "--help"], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert out.returncode == 0
-    assert "--mode {spawn,web,rrd}" in out.stdout and "--connect" in out.stdout and "--session-mode" in out.stdout
+    # the viewer's own option, and the bus options every node shares (--mode is the Zenoh session's)
+    assert "--viewer {spawn,web,rrd}" in out.stdout and "--connect" in out.stdout and "--mode {peer,client}" in out.stdout
 
 
 # --- the web viewer in headless Chromium ----------------------------------------------------
@@ -315,13 +318,13 @@ def colour_share(png: Path, rgb: tuple[int, int, int], tol: int = 40) -> float:
 def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
     sc = short("paper-test-1", 60.0)
     stop = threading.Event()
-    grpc_port, web_port = viz.free_port(), viz.free_port()
+    grpc_port, web_port = sinks.free_port(), sinks.free_port()
     _, thread = run_with_viz(sc, tmp_path, "web", viz_join=0, viewer_port=grpc_port, web_port=web_port, linger=120.0, stop=stop)
     shot = tmp_path / "web-viewer.png"
     browser = Chromium()
     try:
         browser.call("Page.enable")
-        browser.call("Page.navigate", url=viz.web_url(web_port, grpc_port))
+        browser.call("Page.navigate", url=sinks.web_url(web_port, grpc_port))
         gl = None
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
@@ -329,14 +332,14 @@ def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
             gl = gl or browser.evaluate(GL_PROBE)
             browser.screenshot(shot)
             # The map is drawn when the obstacles (grey) and the vessels' colours are on screen.
-            if colour_share(shot, viz.STATIC_OBSTACLE_COLOR, 12) > 0.001 and all(
-                colour_share(shot, c, 45) > 0.00005 for c in viz.vessel_colors(sc).values()
+            if colour_share(shot, styles.STATIC_OBSTACLE_COLOR, 12) > 0.001 and all(
+                colour_share(shot, c, 45) > 0.00005 for c in styles.vessel_colors(sc).values()
             ):
                 break
         print(f"WebGL renderer: {gl}; screenshot: {shot}")
         assert gl and "no WebGL" not in str(gl), f"no WebGL in headless chromium ({gl})"
-        assert colour_share(shot, viz.STATIC_OBSTACLE_COLOR, 12) > 0.001, f"no obstacles on the map in the screenshot {shot}"
-        for vid, c in viz.vessel_colors(sc).items():
+        assert colour_share(shot, styles.STATIC_OBSTACLE_COLOR, 12) > 0.001, f"no obstacles on the map in the screenshot {shot}"
+        for vid, c in styles.vessel_colors(sc).items():
             assert colour_share(shot, c, 45) > 0.00005, f"{vid}'s colour is not on the map in the screenshot {shot}"
     finally:
         browser.close()
@@ -371,7 +374,7 @@ def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(
             time.sleep(0.1)
         monkeypatch.setenv("DISPLAY", f":{display}")
         monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
-        port = viz.free_port()
+        port = sinks.free_port()
         _, thread = run_with_viz(short("paper-test-1", 20.0), tmp_path, "spawn", viewer_port=port)
         assert not thread.is_alive()
         err = capfd.readouterr().err
@@ -382,9 +385,9 @@ def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(
             )
         viewer_pid = int(started[0].split("pid", 1)[1].split(",")[0])
         cmdline = Path(f"/proc/{viewer_pid}/cmdline").read_bytes().split(b"\0")
-        assert Path(cmdline[0].decode()).resolve() == viz.viewer_binary().resolve(), "not the viewer binary itself"
-        assert viz.port_open(port), "the viewer should stay open after the run"
-        assert (tmp_path / viz.RECORDING).stat().st_size > 0
+        assert Path(cmdline[0].decode()).resolve() == sinks.viewer_binary().resolve(), "not the viewer binary itself"
+        assert sinks.port_open(port), "the viewer should stay open after the run"
+        assert (tmp_path / RECORDING).stat().st_size > 0
     finally:
         if viewer_pid is not None:
             os.kill(viewer_pid, 15)
