@@ -1,29 +1,31 @@
 """Starting, watching and stopping the nodes of a run.
 
 `run_memory` runs every node in this process over the in-memory bus (a thread each);
-`run_zenoh` starts every node as its own OS process over Zenoh.
+`run_zenoh` starts every node as its own OS process over Zenoh and hands them to a
+`fleet.tools.supervisor.Supervisor`, which watches them until the simulator ends.
 """
 
 from __future__ import annotations
 
-import ctypes
 import json
 import logging
 import os
-import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from fleet.core.params import Scenario
+from fleet.tools.supervisor import Child, Supervisor, node_argv
 from fleet.wire.bus import Hub, MemoryBus
 from vessel_agent import node as agent_node
 from world_sim import obstacle_node, sim_node
+
+if TYPE_CHECKING:
+    from fleet.wire import messages
 
 log = logging.getLogger(__name__)
 
@@ -106,69 +108,6 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
 
 # --- one OS process per node, over Zenoh -------------------------------------------------
 
-STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
-
-
-def _die_with_parent() -> None:
-    """In the child, before exec: ask the kernel for SIGTERM when the launcher dies."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-
-
-@dataclass
-class Child:
-    """A node process of the run."""
-
-    name: str
-    argv: list[str]
-    proc: subprocess.Popen | None = None
-    critical: bool = False  # the run cannot go on without it
-    optional: bool = False  # a viewer: its exit never fails the run
-    log: list[str] = field(default_factory=list)
-
-    def start(self, env: dict[str, str], log_dir: Path) -> None:
-        log_dir.mkdir(parents=True, exist_ok=True)
-        stream = open(log_dir / f"{self.name.replace(':', '-')}.log", "wb")
-        self.proc = subprocess.Popen(
-            self.argv, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-            start_new_session=True, preexec_fn=_die_with_parent,
-        )
-        stream.close()
-
-    def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGCONT)  # a paused node must be able to hear SIGTERM
-                os.killpg(self.proc.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-
-
-def node_argv(module: str, *args: str) -> list[str]:
-    """A fresh interpreter running a node's entry point (never a fork of this process)."""
-    return [sys.executable, "-m", module, *args]
-
-
-def stop_all(children: list[Child], grace: float = STOP_GRACE) -> None:
-    """SIGTERM every child's process group, then SIGKILL what is left after `grace`."""
-    for ch in children:
-        ch.stop()
-    deadline = time.monotonic() + grace
-    for ch in children:
-        if ch.proc is None:
-            continue
-        try:
-            ch.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
-        try:
-            os.killpg(ch.proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        ch.proc.wait()
-
 
 def plan_children(
     scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer"
@@ -224,9 +163,8 @@ def run_zenoh(
     port = zenoh_bus.free_port()
     meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
     children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology)
-    for v in scenario.vessels:
-        args = ["--id", v.id, *common] + (["--realtime"] if realtime else [])
-        children.append(Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *args)))
+    agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
+    children += [Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *agent_args[v.id])) for v in scenario.vessels]
     children += extra_children or []
     viz_child = None
     if viz != "none":
@@ -242,57 +180,28 @@ def run_zenoh(
         children.append(viz_child)
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    started = time.monotonic()
-    for ch in children:
-        ch.start(env, out_dir / "logs")
     keys = messages.Keys(name)
-    ticks: list[float] = []
-    faults: list[messages.Event] = []
-    alive: set[str] = set()
-    agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
-    try:
-        with zenoh_bus.ZenohBus("fleet", zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"])) as bus:
-            bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
-            bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)
-            bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))
-            sim = children[0]
-            wanted = {keys.alive("world-sim", sim_node.NAME), keys.alive("obstacle-gen", obstacle_node.NAME)}
-            wanted |= {keys.alive("agent", v.id) for v in scenario.vessels}
-            viz_key = keys.alive("viz", "viz")
-            if viz_child is not None:
-                wanted.add(viz_key)
-            while not wanted <= alive:
-                if viz_child is not None and viz_child.proc is not None and viz_child.proc.poll() is not None:
-                    wanted.discard(viz_key)  # a viewer that could not start never holds up the run
-                _check_children(children, during_startup=True)
-                if time.monotonic() - started > startup_timeout:
-                    missing = sorted(k.rsplit("/", 1)[-1] for k in wanted - alive)
-                    raise RuntimeError(f"nodes did not come up within {startup_timeout:.0f} s: {', '.join(missing)}")
-                time.sleep(0.02)
-            while sim.proc is not None and sim.proc.poll() is None:
-                while faults:
-                    _play_fault(faults.pop(0), children, agent_args, env, out_dir / "logs")
-                _check_children(children, during_startup=False)
-                if progress is not None and ticks:
-                    progress(ticks[-1], scenario.run.duration)
-                time.sleep(0.05)
-            if sim.proc is not None and sim.proc.returncode != 0:
-                raise RuntimeError(f"world-sim exited with status {sim.proc.returncode}; see {out_dir / 'logs'}")
-            if viz_child is not None and viz_child.proc is not None:
-                try:
-                    viz_child.proc.wait(timeout=30)  # it drains the last ticks and writes the footer
-                except subprocess.TimeoutExpired:
-                    pass
-            # The run is over: the other nodes leave on their own once they hear it.
-            deadline = time.monotonic() + STOP_GRACE
-            for ch in children:
-                if ch.proc is not None:
-                    try:
-                        ch.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-                    except subprocess.TimeoutExpired:
-                        pass
-    finally:
-        stop_all(children)
+    holders = liveliness_holders(keys, children, [v.id for v in scenario.vessels], viz_child)
+    with Supervisor(children, env, out_dir / "logs", agent_args) as sup:
+        sup.run(zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
+    result = collect_metrics(out_dir, children, sup.started)
+    if progress is not None:
+        progress(result["sim_time"], scenario.run.duration)
+    return result
+
+
+def liveliness_holders(keys: messages.Keys, children: list[Child], vessels: list[str], viz_child: Child | None) -> dict[str, Child]:
+    """The liveliness key every node declares once it is up, to the child that is that node."""
+    by_name = {ch.name: ch for ch in children}
+    holders = {keys.alive("world-sim", sim_node.NAME): by_name[sim_node.NAME], keys.alive("obstacle-gen", obstacle_node.NAME): by_name[obstacle_node.NAME]}
+    holders |= {keys.alive("agent", v): by_name[f"vessel-agent:{v}"] for v in vessels}
+    if viz_child is not None:
+        holders[keys.alive("viz", "viz")] = viz_child
+    return holders
+
+
+def collect_metrics(out_dir: Path, children: list[Child], started: float) -> dict:
+    """The simulator's metrics.json, completed with every process that took part; rewritten."""
     metrics_file = out_dir / "metrics.json"
     if not metrics_file.exists():
         raise RuntimeError(f"world-sim wrote no metrics; see {out_dir / 'logs'}")
@@ -311,40 +220,4 @@ def run_zenoh(
     ]
     result["wall_time_total"] = round(time.monotonic() - started, 3)
     metrics_file.write_text(json.dumps(result, indent=2) + "\n")
-    if progress is not None:
-        progress(result["sim_time"], scenario.run.duration)
     return result
-
-
-def _play_fault(event: object, children: list[Child], agent_args: dict[str, list[str]], env: dict[str, str], log_dir: Path) -> None:
-    """Carry out a process fault the simulator announced: signals, or a fresh agent."""
-    vessel, what = str(event.data.get("vessel")), str(event.data.get("fault"))  # type: ignore[attr-defined]
-    name = f"vessel-agent:{vessel}"
-    if what == "rejoin" and vessel in agent_args:
-        generation = sum(ch.name.startswith(name) for ch in children)
-        child = Child(f"{name}#{generation}", node_argv("vessel_agent.main", *agent_args[vessel]))
-        child.start(env, log_dir)
-        children.append(child)
-        return
-    signum = {"kill": signal.SIGKILL, "restart": signal.SIGKILL, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}.get(what)
-    running = [ch for ch in children if ch.name.split("#")[0] == name and ch.proc is not None and ch.proc.poll() is None]
-    if signum is None or not running:
-        return
-    try:
-        os.killpg(running[-1].proc.pid, signum)  # type: ignore[union-attr]
-    except ProcessLookupError:
-        pass
-
-
-def _check_children(children: list[Child], during_startup: bool) -> None:
-    """Raise if a child crashed: any exit of a critical node, a non-zero exit of an agent."""
-    for ch in children:
-        if ch.proc is None or ch.optional:
-            continue
-        code = ch.proc.poll()
-        if code is None:
-            continue
-        if ch.critical and code != 0:
-            raise RuntimeError(f"{ch.name} exited with status {code}")
-        if code > 0 or (during_startup and code != 0):
-            raise RuntimeError(f"{ch.name} crashed (exit status {code})")
