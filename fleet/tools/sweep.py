@@ -21,15 +21,18 @@ the code's fingerprint; a warning when finished cells ran with other code), and 
 per latency, or per set of latencies whose runs came out identical; mean over seeds with
 min-max bars, or a 95 % Wilson interval for the success rate) and ``success_heatmap.png``.
 Success = no collision and every vessel reached its goal.
+
+This module runs the cells and is the command; the grid is `fleet.tools.sweep_grid`, the
+table `fleet.tools.sweep_table`, the figures `fleet.tools.sweep_figures` and the code's
+fingerprint (``code.txt`` of every cell) `fleet.tools.fingerprint`. Their names are all
+importable from here.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import logging
-import math
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -39,47 +42,25 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fleet.tools.fingerprint import code_version
+from fleet.tools.sweep_figures import FIGURES, identical_latencies, plot
+from fleet.tools.sweep_grid import AXES, Cell, SweepError, plan
+from fleet.tools.sweep_table import COLUMNS, Point, aggregate, read_csv, row_of, summary, write_csv
+
+__all__ = [  # the sweep's whole interface, wherever each part lives
+    "AXES", "COLUMNS", "FIGURES", "Cell", "Point", "SweepError", "add_arguments", "aggregate", "available_cores",
+    "code_version", "command", "identical_latencies", "main", "plan", "plot", "read_csv", "row_of", "run_cell",
+    "summary", "sweep", "write_csv",
+]
+
 log = logging.getLogger(__name__)
 
-COLUMNS = (
-    "loss", "latency", "seed", "collisions", "goals_reached", "vessels", "all_reached", "success",
-    "min_separation", "min_clearance", "mean_formation_error", "e_open_mean",
-    "messages_dropped", "messages_sent", "sim_time", "wall_time", "error",
-)
-AXES = ("comms.loss", "comms.latency", "run.seed")  # the keys the grid sets in every cell
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-NOT_IN_A_RUN = ("sweep.py", "report.py", "cli.py")  # fleet modules a run never executes
-FIGURES = ("success_rate.png", "min_separation.png", "formation_error.png", "success_heatmap.png")
 
 SweepProgress = Callable[[int, int], None]  # (cells done, cells in the grid)
-
-
-class SweepError(ValueError):
-    """A sweep that cannot start: a bad grid, or a directory holding other runs."""
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One run of the grid: its axes, its directory name and the scenario it runs (TOML)."""
-
-    loss: float
-    latency: float
-    seed: int
-    text: str
-
-    @property
-    def name(self) -> str:
-        return f"loss={_num(self.loss)}_latency={_num(self.latency)}_seed={self.seed}"
-
-
-def _num(x: float) -> str:
-    """A float for a directory name: short, and read back as the same float."""
-    short = format(x, "g")
-    return short if float(short) == x else repr(x)
 
 
 def available_cores() -> int:
@@ -88,40 +69,6 @@ def available_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
-
-
-def plan(scenario_path: str | Path, losses: Iterable[float], latencies: Iterable[float], seeds: int, overrides: Sequence[str] = ()) -> list[Cell]:
-    """The grid's cells, loss-major, each validated as a scenario (raises ScenarioError)."""
-    from fleet.config import scenario as scenario_io
-
-    losses, latencies = _unique(losses, "loss"), _unique(latencies, "latency")
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise SweepError(f"seeds: expected a count of at least 1, got {seeds!r}")
-    clash = [o for o in overrides if o.partition("=")[0].strip() in AXES]
-    if clash:
-        raise SweepError(f"--set {clash[0]}: the sweep sets {', '.join(AXES)} itself; use --loss, --latency, --seeds")
-    base = scenario_io.load(scenario_path, overrides).run.seed
-    cells = []
-    for loss in losses:
-        for latency in latencies:
-            for i in range(seeds):
-                axes = [f"comms.loss={loss!r}", f"comms.latency={latency!r}", f"run.seed={base + i}"]
-                sc = scenario_io.load(scenario_path, [*overrides, *axes])
-                cells.append(Cell(loss, latency, base + i, sc.text))
-    return cells
-
-
-def _unique(values: Iterable[float], what: str) -> list[float]:
-    out: list[float] = []
-    for v in values:
-        v = float(v)
-        if not math.isfinite(v):
-            raise SweepError(f"{what}: expected finite numbers, got {v}")
-        if v not in out:
-            out.append(v)
-    if not out:
-        raise SweepError(f"{what}: expected at least one value")
-    return out
 
 
 def sweep(
@@ -185,23 +132,6 @@ def _title(cells: list[Cell], scenario_path: str | Path) -> str:
     seeds = sorted({c.seed for c in cells})
     span = f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]}"
     return f"{Path(scenario_path).stem}, {len(seeds)} {span.split()[0]} per point ({span})"
-
-
-def code_version() -> str:
-    """A fingerprint of the code a run executes: sha256 of the .py files of fleet (but `NOT_IN_A_RUN`), vessel_agent, world_sim."""
-    import hashlib
-    import importlib.util
-
-    digest = hashlib.sha256()
-    for package in ("fleet", "vessel_agent", "world_sim"):
-        spec = importlib.util.find_spec(package)
-        for root in (spec.submodule_search_locations or []) if spec else []:
-            for file in sorted(Path(root).rglob("*.py")):
-                if package == "fleet" and file.name in NOT_IN_A_RUN:
-                    continue
-                digest.update(f"{package}/{file.relative_to(root).as_posix()}\0".encode())
-                digest.update(file.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 def _cell_code(cell: Path) -> str:
@@ -296,7 +226,7 @@ def run_cell(text: str, work: str) -> None:
     except (OSError, AttributeError):
         pass
     work_dir = Path(work)
-    (work_dir / "code.txt").write_text(code_version() + "\n")  # what this cell runs (see code_version)
+    (work_dir / "code.txt").write_text(code_version() + "\n")  # what this cell runs (see fleet.tools.fingerprint)
     log_file = open(work_dir / "cell.log", "a")  # noqa: SIM115 - stays open for the process's life
     os.dup2(log_file.fileno(), 2)
     sys.stderr = log_file
@@ -312,266 +242,6 @@ def run_cell(text: str, work: str) -> None:
         (work_dir / "error.txt").write_text(summary + "\n\n" + traceback.format_exc())
         log_file.flush()
         raise SystemExit(1) from None
-
-
-# --- the table ---------------------------------------------------------------------------
-
-
-def row_of(cell: Cell, metrics_file: Path, error: str | None = None) -> dict[str, Any]:
-    """One sweep.csv row from a cell's metrics.json; only the axes and `error` when it failed."""
-    row: dict[str, Any] = dict.fromkeys(COLUMNS, "")
-    row.update(loss=cell.loss, latency=cell.latency, seed=cell.seed)
-    if error is not None or not metrics_file.exists():
-        row["error"] = error or "no metrics.json"
-        return row
-    m = json.loads(metrics_file.read_text())
-    vessels = m["vessels"]
-    followers = [v for v in vessels.values() if v.get("role") == "follower"]
-    reached = sum(bool(v["reached_goal"]) for v in vessels.values())
-    clearances = [v["min_clearance"] for v in vessels.values() if v.get("min_clearance") is not None]
-    e_means = [v["E"]["mean"] for v in followers if v.get("E")]
-    e_open = [v["E_open"]["mean"] for v in followers if v.get("E_open")]
-    all_reached = reached == len(vessels)
-    row.update(
-        collisions=len(m["collisions"]),
-        goals_reached=reached,
-        vessels=len(vessels),
-        all_reached=int(all_reached),
-        success=int(all_reached and not m["collisions"]),
-        min_separation=_opt(m.get("min_separation")),
-        min_clearance=_opt(min(clearances) if clearances else None),
-        mean_formation_error=_opt(sum(e_means) / len(e_means) if e_means else None),
-        e_open_mean=_opt(sum(e_open) / len(e_open) if e_open else None),
-        messages_dropped=int(m["comms"]["dropped"]),
-        messages_sent=int(m["comms"]["sent"]),
-        sim_time=m["sim_time"],
-        wall_time=m["wall_time"],
-    )
-    return row
-
-
-def _opt(x: float | None) -> float | str:
-    return "" if x is None else round(float(x), 4)
-
-
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> Path:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
-        w.writeheader()
-        w.writerows(rows)
-    return path
-
-
-def read_csv(path: Path) -> list[dict[str, Any]]:
-    """sweep.csv back as rows of numbers ('' stays '' for empty cells)."""
-    ints = {"seed", "collisions", "goals_reached", "vessels", "all_reached", "success", "messages_dropped", "messages_sent"}
-    rows = []
-    with open(path, newline="") as f:
-        for raw in csv.DictReader(f):
-            row: dict[str, Any] = {}
-            for k, v in raw.items():
-                row[k] = v if k == "error" or v == "" else (int(v) if k in ints else float(v))
-            rows.append(row)
-    return rows
-
-
-@dataclass(frozen=True)
-class Point:
-    """The runs of one (loss, latency): counts, and per-metric mean / min / max over seeds."""
-
-    loss: float
-    latency: float
-    runs: int
-    failed: int
-    successes: int
-    collisions: int
-    stats: dict[str, tuple[float, float, float] | None]  # column -> (mean, min, max)
-
-    @property
-    def success_rate(self) -> float:
-        return self.successes / self.runs if self.runs else math.nan
-
-
-def aggregate(rows: list[dict[str, Any]]) -> list[Point]:
-    """Rows grouped by (loss, latency) in first-seen order; failed cells only counted."""
-    groups: dict[tuple[float, float], list[dict[str, Any]]] = {}
-    for r in rows:
-        groups.setdefault((float(r["loss"]), float(r["latency"])), []).append(r)
-    points = []
-    for (loss, latency), rs in groups.items():
-        ok = [r for r in rs if not r["error"]]
-        stats: dict[str, tuple[float, float, float] | None] = {}
-        for col in ("min_separation", "min_clearance", "mean_formation_error", "e_open_mean", "messages_dropped", "messages_sent", "sim_time"):
-            vals = [float(r[col]) for r in ok if r[col] != ""]
-            stats[col] = (sum(vals) / len(vals), min(vals), max(vals)) if vals else None
-        points.append(Point(loss, latency, len(ok), len(rs) - len(ok), sum(int(r["success"]) for r in ok), sum(int(r["collisions"]) for r in ok), stats))
-    return points
-
-
-def summary(rows: list[dict[str, Any]]) -> str:
-    """A plain-text table: one line per (loss, latency), over its seeds."""
-
-    def cell(p: Point, col: str, digits: int = 1) -> str:
-        s = p.stats[col]
-        return "-" if s is None else f"{s[0]:.{digits}f} [{s[1]:.{digits}f}, {s[2]:.{digits}f}]"
-
-    head = f"{'loss':>5} {'latency':>8} {'success':>8} {'coll.':>5} {'min separation m':>22} {'formation error E m':>24} {'open-water E m':>24} {'dropped':>8}"
-    lines = [head, "-" * len(head)]
-    for p in aggregate(rows):
-        dropped = p.stats["messages_dropped"]
-        sent = p.stats["messages_sent"]
-        share = f"{100 * dropped[0] / sent[0]:.0f} %" if dropped and sent and sent[0] else "-"
-        ok = f"{p.successes}/{p.runs}" + (f" +{p.failed} failed" if p.failed else "")
-        lines.append(
-            f"{p.loss:>5g} {p.latency:>7g}s {ok:>8} {p.collisions:>5} {cell(p, 'min_separation'):>22} "
-            f"{cell(p, 'mean_formation_error'):>24} {cell(p, 'e_open_mean'):>24} {share:>8}"
-        )
-    lines.append("values: mean [min, max] over the seeds of a row")
-    return "\n".join(lines)
-
-
-# --- the figures -------------------------------------------------------------------------
-
-
-def plot(rows: list[dict[str, Any]], out: Path, title: str = "") -> list[Path]:
-    """success_rate, min_separation, formation_error against loss, and success_heatmap (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    points = aggregate(rows)
-    losses = sorted({p.loss for p in points})
-    latencies = sorted({p.latency for p in points})
-    at = {(p.loss, p.latency): p for p in points}
-    styles = [("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1)))]
-    groups = identical_latencies(rows, latencies)  # one line for latencies with the same runs
-    colors = [f"C{j % 10}" for j in range(len(groups))]
-    pct = [100 * x for x in losses]
-    dx = (max(pct) - min(pct) or 10.0) * 0.02  # latency lines side by side, so no bar hides another
-    loss_label = "report loss (% of vessel-to-vessel reports dropped)"
-    paths = []
-
-    def series(latency: float, col: str | None) -> tuple[list[float], list[float], list[float], list[float]]:
-        xs, mean, lo, hi = [], [], [], []
-        for x, loss in zip(pct, losses):
-            p = at.get((loss, latency))
-            if p is None or not p.runs:
-                continue
-            if col is None:
-                k, n = p.successes, p.runs
-                c, h = _wilson(k, n)
-                xs.append(x), mean.append(100 * k / n), lo.append(100 * c), hi.append(100 * h)
-                continue
-            s = p.stats[col]
-            if s is not None:
-                xs.append(x), mean.append(s[0]), lo.append(s[1]), hi.append(s[2])
-        return xs, mean, lo, hi
-
-    def lines(ax: Any, col: str | None) -> None:
-        drawn = False
-        for j, group in enumerate(groups):
-            xs, mean, lo, hi = series(group[0], col)
-            if not xs:
-                continue
-            drawn = True
-            shift = (j - (len(groups) - 1) / 2) * dx
-            xs = [x + shift for x in xs]
-            marker, ls = styles[j % len(styles)]
-            label = f"latency {', '.join(f'{x:g}' for x in group)} s" + (" (identical runs)" if len(group) > 1 else "")
-            yerr = [[m - a for m, a in zip(mean, lo)], [b - m for m, b in zip(mean, hi)]]
-            ax.errorbar(xs, mean, yerr=yerr, marker=marker, linestyle=ls, color=colors[j], capsize=3, label=label)
-        if not drawn:
-            ax.text(0.5, 0.5, "no run has a value here", transform=ax.transAxes, ha="center", va="center", color="0.4")
-        ax.set_xlabel(loss_label)
-        ax.set_xticks(pct)
-        ax.grid(alpha=0.3)
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    lines(ax, None)
-    ax.set_ylim(-5, 105)
-    ax.set_ylabel("success rate (%): no collision, every goal reached")
-    ax.set_title(f"Success rate against report loss\n{title}; bars: 95 % Wilson interval", fontsize=10)
-    _legend(ax)
-    paths.append(_save(fig, out / "success_rate.png"))
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    lines(ax, "min_separation")
-    ax.set_ylim(bottom=0)
-    ax.set_ylabel("minimum separation between vessels (m)")
-    ax.set_title(f"Closest approach of two vessels (centre to centre)\n{title}; line: mean, bars: min-max over seeds", fontsize=10)
-    _legend(ax)
-    paths.append(_save(fig, out / "min_separation.png"))
-
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
-    lines(axes[0], "mean_formation_error")
-    axes[0].set_title("whole run: followers' mean E", fontsize=10)
-    lines(axes[1], "e_open_mean")
-    axes[1].set_title("open water only (E_open): followers' mean\nruns with no open-water stretch left out", fontsize=10)
-    axes[0].set_ylabel("formation error E (m), distance to the desired slot")
-    axes[0].set_ylim(bottom=0)
-    _legend(axes[0])
-    fig.suptitle(f"Formation keeping error against report loss\n{title}; line: mean, bars: min-max over seeds", fontsize=10)
-    paths.append(_save(fig, out / "formation_error.png"))
-
-    fig, ax = plt.subplots(figsize=(max(4.5, 1.6 + 1.1 * len(losses)), max(3.2, 1.6 + 0.8 * len(latencies))))
-    grid = [[at[(loss, lat)].success_rate * 100 if (loss, lat) in at and at[(loss, lat)].runs else math.nan for loss in losses] for lat in latencies]
-    image = ax.imshow(grid, origin="lower", cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
-    for i, lat in enumerate(latencies):
-        for j, loss in enumerate(losses):
-            p = at.get((loss, lat))
-            text = "-" if p is None else (f"{p.successes}/{p.runs}" if p.runs else "failed") + (f"\n+{p.failed} failed" if p and p.failed and p.runs else "")
-            dark = p is not None and p.runs and not 0.2 < p.success_rate < 0.9
-            ax.text(j, i, text, ha="center", va="center", fontsize=9, color="white" if dark else "black")
-    ax.set_xticks(range(len(losses)), [f"{x:g}" for x in pct])
-    ax.set_yticks(range(len(latencies)), [f"{x:g}" for x in latencies])
-    ax.set_xlabel("report loss (%)")
-    ax.set_ylabel("one-way latency (s)")
-    ax.set_title(f"Success rate: successful runs / runs\n{title}", fontsize=9)
-    fig.colorbar(image, ax=ax, label="success rate (%)")
-    paths.append(_save(fig, out / "success_heatmap.png"))
-    return paths
-
-
-def identical_latencies(rows: list[dict[str, Any]], latencies: list[float]) -> list[list[float]]:
-    """Latencies grouped when their runs gave the same outcome and indices at every (loss, seed)."""
-    keys = [c for c in COLUMNS if c not in ("latency", "wall_time")]
-    runs: dict[float, list[tuple]] = {}
-    for r in rows:
-        runs.setdefault(float(r["latency"]), []).append(tuple(str(r[k]) for k in keys))
-    groups: list[list[float]] = []
-    for latency in latencies:
-        same = next((g for g in groups if sorted(runs.get(g[0], [])) == sorted(runs.get(latency, []))), None)
-        if same is None:
-            groups.append([latency])
-        else:
-            same.append(latency)
-    return groups
-
-
-def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of a proportion k/n (95 % for z = 1.96)."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def _legend(ax: Any) -> None:
-    if ax.get_legend_handles_labels()[0]:  # nothing drawn (every cell failed): no legend
-        ax.legend(title="one-way latency", fontsize=8)
-
-
-def _save(fig: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
 
 # --- the command -------------------------------------------------------------------------
 
