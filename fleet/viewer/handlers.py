@@ -9,7 +9,6 @@ from the commands. A complete tick goes on to `TickBook` (D, E, goals, collision
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,15 +23,7 @@ from fleet.viewer.stream import Stream
 from fleet.viewer.styles import DYNAMIC_OBSTACLE_COLOR, STATIC_OBSTACLE_COLOR
 from fleet.viewer.ticks import TickBook
 from fleet.wire import messages
-
-
-@dataclass(frozen=True)
-class Presence:
-    """A liveliness token came (alive) or went: the simulator's ("world-sim") or an agent's."""
-
-    role: str
-    name: str
-    alive: bool
+from fleet.wire.inbox import Liveliness
 
 
 class Handlers:
@@ -54,7 +45,7 @@ class Handlers:
     def take(self, msg: Any) -> None:
         """Handle one message of the run (or a token coming or going)."""
         match msg:
-            case Presence(role="world-sim", alive=alive):
+            case Liveliness(role="world-sim", alive=alive):
                 self.on_sim(alive)
             case messages.Tick():
                 if msg.done:
@@ -74,7 +65,7 @@ class Handlers:
                 self.events.heard(msg)
             case messages.Stats():
                 self.comms.counters(msg)
-            case Presence(role="agent", name=vessel, alive=False) if not self.done:
+            case Liveliness(role="agent", name=vessel, alive=False) if not self.done:
                 self.events.agent_left(self.last_tick, vessel)
 
     def on_sim(self, alive: bool) -> None:

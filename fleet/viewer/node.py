@@ -18,11 +18,12 @@ from typing import Any
 
 from fleet.core.params import Scenario
 from fleet.viewer import scene, sinks
-from fleet.viewer.handlers import Handlers, Presence
+from fleet.viewer.handlers import Handlers
 from fleet.viewer.recording import RECORDING
 from fleet.viewer.stream import Stream
 from fleet.wire import messages
-from fleet.wire.bus import Bus, Hub, Inbox, MemoryBus
+from fleet.wire.bus import Bus, Hub, MemoryBus
+from fleet.wire.inbox import Inbox
 
 log = logging.getLogger(__name__)
 
@@ -70,15 +71,15 @@ class Visualiser:
     def subscribe(self) -> None:
         """Subscribe to every key of the run; then declare the liveliness token."""
         k, box = self.keys, self.inbox
-        self.bus.subscribe(k.clock, messages.Tick, box.handler("tick"))
-        self.bus.subscribe(f"{k.root}/vessel/*/state", messages.State, box.handler("state"))
-        self.bus.subscribe(f"{k.root}/vessel/*/command", messages.Command, box.handler("command"))
-        self.bus.subscribe(f"{k.root}/vessel/*/report", messages.Report, box.handler("report"))
-        self.bus.subscribe(k.obstacles, messages.Obstacles, box.handler("obstacles"))
-        self.bus.subscribe(k.events, messages.Event, box.handler("event"))
-        self.bus.subscribe(k.stats, messages.Stats, box.handler("stats"))
-        self.bus.watch(k.alive("world-sim", "*"), lambda key, alive: box.put("sim", Presence("world-sim", _leaf(key), alive)))
-        self.bus.watch(k.alive("agent", "*"), lambda key, alive: box.put("agent", Presence("agent", _leaf(key), alive)))
+        self.bus.subscribe(k.clock, messages.Tick, box.put)
+        self.bus.subscribe(k.all_states, messages.State, box.put)
+        self.bus.subscribe(k.all_commands, messages.Command, box.put)
+        self.bus.subscribe(k.all_reports, messages.Report, box.put)
+        self.bus.subscribe(k.obstacles, messages.Obstacles, box.put)
+        self.bus.subscribe(k.events, messages.Event, box.put)
+        self.bus.subscribe(k.stats, messages.Stats, box.put)
+        self.bus.watch(k.alive("world-sim", "*"), box.watcher())
+        self.bus.watch(k.alive("agent", "*"), box.watcher())
         self.bus.token(k.alive("viz", NAME))
 
     def _say(self, text: str) -> None:
@@ -138,7 +139,7 @@ class Visualiser:
                         break
                     continue
                 last = time.monotonic()
-                self.take(*item)
+                self.take(item)
             self.drain()
             if self.linger > 0 and self.stream.rec is not None and self.viewer in ("web", "spawn"):
                 self._say(f"run over; serving the viewer {self.linger:.0f} s more")
@@ -146,10 +147,11 @@ class Visualiser:
         finally:
             self.close()
 
-    def take(self, tag: str, msg: Any) -> None:
+    def take(self, item: object) -> None:
         """Handle one item of the inbox."""
-        self.counts[tag] = self.counts.get(tag, 0) + 1
-        self.handlers.take(msg)
+        kind = type(item).__name__
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        self.handlers.take(item)
 
     def drain(self, quiet: float = 0.3, limit: float = 3.0) -> None:
         """After the end: what is still in flight (last commands, the nodes' counters)."""
@@ -158,17 +160,13 @@ class Visualiser:
             item = self.inbox.get(quiet)
             if item is None:
                 break
-            self.take(*item)
+            self.take(item)
         self.handlers.comms.log_stats()
 
     def close(self) -> None:
         """Flush and disconnect: the file gets its footer. The spawned viewer stays open."""
         self.stream.close()
 
-
-def _leaf(key: str) -> str:
-    """The last part of a key: a liveliness token's node name."""
-    return key.rsplit("/", 1)[-1]
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, viewer: str, out_dir: Path | None, **options: Any) -> None:

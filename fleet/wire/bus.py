@@ -186,29 +186,3 @@ class MemoryBus(Bus):
             for pat, w in watchers:
                 if matches(pat, k):
                     w(k, False)
-
-
-class Inbox:
-    """A queue of (tag, message) pairs, filled from bus callbacks, drained by a node's loop.
-
-    The viewer's; the other nodes queue typed items (`fleet.wire.inbox.Inbox`) instead.
-    """
-
-    def __init__(self) -> None:
-        import queue
-
-        self._queue: queue.Queue[tuple[str, Any]] = queue.Queue()
-        self._empty = queue.Empty
-
-    def put(self, tag: str, item: Any) -> None:
-        self._queue.put((tag, item))
-
-    def handler(self, tag: str) -> Handler:
-        """A bus handler that queues each message under `tag`."""
-        return lambda msg: self._queue.put((tag, msg))
-
-    def get(self, timeout: float) -> tuple[str, Any] | None:
-        try:
-            return self._queue.get(timeout=timeout)
-        except self._empty:
-            return None
