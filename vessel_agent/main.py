@@ -30,7 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> None:
         with shell.open_bus(f"vessel-agent:{args.id}", args) as bus:
-            sc = shell.fetch_scenario(bus, args.run)
+            sc = shell.fetch_scenario(bus, args.run, args.connect_timeout)
             if args.id not in [v.id for v in sc.vessels]:
                 raise SystemExit(f"vessel-agent: no vessel {args.id!r} in run {args.run!r}")
             node.run(bus, sc, args.id, args.run, realtime=args.realtime)

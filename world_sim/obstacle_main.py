@@ -28,7 +28,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> None:
         with shell.open_bus(obstacle_node.NAME, args) as bus:
-            sc = shell.fetch_scenario(bus, args.run)
+            sc = shell.fetch_scenario(bus, args.run, args.connect_timeout)
             obstacle_node.run(bus, sc, args.run)
 
     return shell.main_guard(body)

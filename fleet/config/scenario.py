@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+from fleet.config import limits as caps
 from fleet.config import overrides as override
 from fleet.config import sections
 from fleet.config.rules import read
@@ -67,8 +68,8 @@ def _check_clear(file: str, scenario: Scenario) -> None:
         check(f"obstacles.dynamic[{i}].start", m.start, m.radius, False)
 
 
-def _build(raw: dict[str, Any], file: str, base_dir: Path) -> tuple[Scenario, list[list[float]] | None]:
-    """The validated scenario from the raw table, and the map's rows as read."""
+def _build(raw: dict[str, Any], file: str, base_dir: Path, limits: caps.Limits | None) -> tuple[Scenario, list[list[float]] | None]:
+    """The validated scenario from the raw table, and the map's rows as read; counts capped by `limits`."""
     root = Table(file, "", raw)
     run = _section(root, "run", Run)
     area = _area(root.table("area"))
@@ -101,6 +102,9 @@ def _build(raw: dict[str, Any], file: str, base_dir: Path) -> tuple[Scenario, li
         faults=faults,
         source=file,
     )
+    if limits is not None:
+        caps.check_counts(file, scenario, limits)  # before the pairwise checks below
+    caps.check_spacing(file, scenario)
     _check_clear(file, scenario)
     return scenario, map_rows
 
@@ -110,8 +114,13 @@ def loads(
     source: str = "<string>",
     base_dir: Path | None = None,
     overrides: Sequence[str] = (),
+    limits: caps.Limits | None = None,
 ) -> Scenario:
-    """Parse and validate scenario TOML; `base_dir` resolves a relative map path (default cwd)."""
+    """Parse and validate scenario TOML; `base_dir` resolves a relative map path (default cwd).
+
+    limits: the vessel and obstacle caps to enforce (`fleet run`, `fleet check`); None
+    enforces none (a node reading the scenario a checked run serves).
+    """
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -119,7 +128,7 @@ def loads(
     for item in overrides:
         override.apply(raw, item, source)
     try:
-        scenario, map_rows = _build(raw, source, base_dir if base_dir is not None else Path.cwd())
+        scenario, map_rows = _build(raw, source, base_dir if base_dir is not None else Path.cwd(), limits)
     except ScenarioError as exc:
         for item in overrides:
             if item.partition("=")[0].strip() == exc.key:  # say where the bad value came from
@@ -131,8 +140,8 @@ def loads(
     return dataclasses.replace(scenario, text=dumps(raw))
 
 
-def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
-    """Read, parse and validate a scenario file; `overrides` are ``KEY=VALUE`` strings."""
+def load(path: str | Path, overrides: Sequence[str] = (), limits: caps.Limits | None = None) -> Scenario:
+    """Read, parse and validate a scenario file; `overrides` are ``KEY=VALUE`` strings; `limits` as for `loads`."""
     file = str(path)
     p = Path(path)
     try:
@@ -149,4 +158,4 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
         raise ScenarioError(file, "", "a UTF-8 text file", f"binary data (byte {exc.start})") from None
     if "\x00" in text:
         raise ScenarioError(file, "", "a UTF-8 text file", f"binary data (byte {text.index(chr(0))})")
-    return loads(text, source=file, base_dir=p.parent.resolve(), overrides=overrides)
+    return loads(text, source=file, base_dir=p.parent.resolve(), overrides=overrides, limits=limits)

@@ -27,8 +27,15 @@ name at least one endpoint to connect to (a `fleet router`, or the simulator's -
 """
 
 
+CONNECT_TIMEOUT = 30.0  # s a node waits for its endpoints, then for the scenario
+
+
 class Stop(Exception):
     """SIGTERM or SIGINT: leave the node's loop and close the session cleanly."""
+
+
+class BadOptions(Exception):
+    """Session options that cannot work (`--zenoh-config`, `--connect`, `--listen`): one line, exit 2."""
 
 
 def _raise_stop(signum: int, frame: FrameType | None) -> None:
@@ -47,15 +54,42 @@ def add_bus_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
     ap.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (default peer)")
     ap.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file; the options above override it")
+    ap.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=CONNECT_TIMEOUT,
+        metavar="S",
+        help=f"s to wait for a client's router, then for the scenario, before exit 1 (default {CONNECT_TIMEOUT:g})",
+    )
     ap.add_argument("--log-level", default="WARNING")
 
 
 def open_bus(name: str, args: argparse.Namespace) -> Bus:
-    """A Zenoh bus from the shared options (imported here: only shells open sessions)."""
+    """A Zenoh bus from the shared options (imported here: only shells open sessions).
+
+    `BadOptions` for options Zenoh refuses; `SystemExit` with one line when a client's
+    router has not answered within ``--connect-timeout``. Signals interrupt the wait.
+    """
     from fleet.wire import zenoh_bus
 
-    conf = zenoh_bus.config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
-    return zenoh_bus.ZenohBus(name, conf)
+    timeout = getattr(args, "connect_timeout", CONNECT_TIMEOUT)
+    if not timeout > 0:
+        raise BadOptions(f"--connect-timeout: expected a number of seconds > 0, got {timeout!r}")
+    source = f"{args.zenoh_config}: --zenoh-config" if args.zenoh_config else "--connect/--listen"
+    try:
+        conf = zenoh_bus.config(
+            mode=args.mode,
+            connect=args.connect,
+            listen=args.listen,
+            config_file=args.zenoh_config,
+            connect_timeout_ms=int(timeout * 1000) if args.mode == "client" else None,
+        )
+        return zenoh_bus.ZenohBus(name, conf, open_timeout=timeout if args.mode == "client" else None, source=source)
+    except zenoh_bus.ConfigError as exc:
+        raise BadOptions(str(exc)) from None
+    except zenoh_bus.ConnectTimeout:
+        where = ", ".join(args.connect) or "the config's endpoints"
+        raise SystemExit(f"{name}: no router answered on {where} within {timeout:g} s (--connect-timeout)") from None
 
 
 def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:
@@ -71,13 +105,13 @@ def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:
 
 
 def main_guard(body: Callable[[], None]) -> int:
-    """Run a shell's body: exit 0 on Stop, 2 on a bad scenario, never a traceback for either."""
+    """Run a shell's body: exit 0 on Stop, 2 on a bad scenario or bad session options, never a traceback."""
     install_signals()
     try:
         body()
     except Stop:
         return 0
-    except scenario_io.ScenarioError as exc:
+    except (scenario_io.ScenarioError, BadOptions) as exc:
         print(f"{exc}", file=sys.stderr)
         return 2
     return 0

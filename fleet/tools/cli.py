@@ -9,6 +9,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from fleet.config import limits as caps
 from fleet.config import scenario as scenario_io
 from fleet.core.params import Scenario
 
@@ -80,17 +81,26 @@ def summary(result: dict) -> str:
     return "\n".join(lines)
 
 
-def load_or_exit(path: str, overrides: Sequence[str]) -> Scenario:
-    """Load a scenario; on bad input print one line and exit 2."""
+def load_or_exit(path: str, overrides: Sequence[str], args: argparse.Namespace | None = None, memory: bool = False) -> Scenario:
+    """Load a scenario within the limits `args` gives (``--max-vessels``, ``--max-obstacles``);
+    memory: also refuse a run over Zenoh that would not fit in memory. On bad input print one line and exit 2.
+    """
+    limits = caps.Limits(
+        max_vessels=getattr(args, "max_vessels", caps.MAX_VESSELS),
+        max_obstacles=getattr(args, "max_obstacles", caps.MAX_OBSTACLES),
+    )
     try:
-        return scenario_io.load(path, overrides)
+        sc = scenario_io.load(path, overrides, limits)
+        if memory:
+            caps.check_memory(path, sc, caps.available_mib())
+        return sc
     except scenario_io.ScenarioError as exc:
         print(f"fleet: {exc}", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT) from None
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    sc = load_or_exit(args.scenario, args.set)
+    sc = load_or_exit(args.scenario, args.set, args, memory=True)
     print(f"{args.scenario}: ok ({len(sc.vessels)} vessels, {sc.run.duration:.0f} s)")
     return EXIT_OK
 
@@ -101,7 +111,7 @@ def default_out(sc: Scenario) -> Path:
 
 def cmd_run(args: argparse.Namespace) -> int:
     overrides = list(args.set) + ([f"run.seed={args.seed}"] if args.seed is not None else [])
-    sc = load_or_exit(args.scenario, overrides)
+    sc = load_or_exit(args.scenario, overrides, args, memory=args.bus == "zenoh")
     out = Path(args.out) if args.out else default_out(sc)
     progress = Progress(sc.run.name)
     try:
@@ -133,18 +143,23 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     from fleet.runtime import shell
     from fleet.wire import zenoh_bus
+    from fleet.wire.messages import Keys
 
     listen = args.listen or ["tcp/0.0.0.0:7447"]
     stop = threading.Event()
     shell.install_signals()
-    print(f"fleet router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
-    try:
-        from fleet.wire.messages import Keys
 
+    def ready() -> None:
+        print(f"fleet router: listening on {', '.join(listen)} (Ctrl-C to stop)", flush=True)
+
+    try:
         until = Keys(args.until_done).alive("world-sim", "*") if args.until_done else None
-        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until)
+        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until, ready=ready)
     except shell.Stop:
         stop.set()
+    except zenoh_bus.ConfigError as exc:
+        print(f"fleet router: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return EXIT_OK
 
 
@@ -169,6 +184,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return int(sweep_cmd.command(args))
 
 
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return n
+
+
+def add_limit_options(ap: argparse.ArgumentParser) -> None:
+    """``--max-vessels``, ``--max-obstacles`` (docs/spec.md, "Limits")."""
+    ap.add_argument("--max-vessels", type=_count, default=caps.MAX_VESSELS, metavar="N", help=f"refuse more vessels (default {caps.MAX_VESSELS})")
+    ap.add_argument(
+        "--max-obstacles", type=_count, default=caps.MAX_OBSTACLES, metavar="N", help=f"refuse more obstacles in all (default {caps.MAX_OBSTACLES})"
+    )
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -187,11 +220,13 @@ def parser() -> argparse.ArgumentParser:
         help="Zenoh: peers linked to each other, or clients of a router; auto: router above 10 vessels",
     )
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value")
+    add_limit_options(run)
     run.set_defaults(func=cmd_run)
 
     check = sub.add_parser("check", help="validate a scenario; exit 2 with one line if it is bad")
     check.add_argument("scenario")
     check.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    add_limit_options(check)
     check.set_defaults(func=cmd_check)
 
     rep = sub.add_parser("report", help="tables and figures from a finished run")

@@ -27,8 +27,10 @@ disappear within about a second; a killed one's disappear at once (its socket cl
 
 Start-up: a peer's `zenoh.open` returns once its connect endpoints and the peers gossip
 names are linked (a few ms on loopback); if the hub is not up yet it returns after about
-0.5 s and keeps retrying in the background. A client (``connect/timeout_ms`` -1) blocks
-until its router answers. A query that meets no queryable returns None at once, and a
+0.5 s and keeps retrying in the background. A client (``connect/timeout_ms`` -1 unless
+given) blocks until its router answers: `open_session` waits for it in a worker thread so
+that signals are honoured meanwhile, and gives up after its timeout (`ConnectTimeout`).
+A query that meets no queryable returns None at once, and a
 fresh declaration reaches the other processes asynchronously: poll (as
 `fleet.runtime.shell.fetch_scenario` does), or wait for a liveliness token first.
 
@@ -46,8 +48,10 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import socket
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -77,8 +81,97 @@ def _is_loopback(endpoint: str) -> bool:
     return host in ("localhost", "::1") or host.startswith("127.")
 
 
-def _set(conf: zenoh.Config, path: str, value: Any) -> None:
-    conf.insert_json5(path, json.dumps(value))
+class ConfigError(ValueError):
+    """Session options Zenoh will not take: a missing or unreadable config file, bad JSON5, a value it rejects.
+
+    One line naming the source (the config file, or the option), what was expected and what
+    Zenoh said; the shells print it and exit 2.
+    """
+
+    def __init__(self, source: str, expected: str, got: str) -> None:
+        super().__init__(source, expected, got)
+        self.source, self.expected, self.got = source, expected, got
+
+    def __str__(self) -> str:
+        return " ".join(f"{self.source}: expected {self.expected}, got {self.got}".split())
+
+
+class ConnectTimeout(RuntimeError):
+    """`zenoh.open` did not reach its connect endpoints in time (a client whose router is absent)."""
+
+
+def _said(exc: BaseException) -> str:
+    """Zenoh's error text on one line, without the Rust source location it appends."""
+    text = " ".join(str(exc).split())
+    inner = re.search(r'msg: "(.*?)", location', text)  # a JSON5 error wraps the message in its Debug form
+    text = inner.group(1) if inner else text
+    return re.sub(r" at /\S+\.rs:\d+\.?", "", text) or type(exc).__name__
+
+
+def _set(conf: zenoh.Config, path: str, value: Any, option: str | None = None) -> None:
+    try:
+        conf.insert_json5(path, json.dumps(value))
+    except zenoh.ZError as exc:
+        raise ConfigError(option or path, f"a value Zenoh accepts for {path}", _said(exc)) from None
+
+
+def _read_config(config_file: str) -> zenoh.Config:
+    source = f"{config_file}: --zenoh-config"
+    try:
+        text = Path(config_file).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(source, "an existing Zenoh JSON5 config file", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(source, "a readable UTF-8 Zenoh JSON5 config file", getattr(exc, "strerror", None) or str(exc)) from None
+    try:
+        return zenoh.Config.from_json5(text)
+    except zenoh.ZError as exc:
+        raise ConfigError(source, "a Zenoh 1.10 JSON5 config", _said(exc)) from None
+
+
+def open_session(conf: zenoh.Config, timeout: float | None = None, source: str = "the session options") -> zenoh.Session:
+    """`zenoh.open(conf)` in a worker thread, waited for in short slices from the calling thread.
+
+    `zenoh.open` blocks in native code, where no Python signal handler runs; waiting on an
+    Event in 0.1 s slices lets a handler that raises (`fleet.runtime.shell.Stop`) interrupt
+    the wait. A session that opens after its caller gave up is closed by the worker.
+    timeout: s before `ConnectTimeout` (None: wait as long as `zenoh.open` does; give
+    ``connect/timeout_ms`` the same value so Zenoh stops retrying too). Zenoh refusing
+    the config (a listener it cannot bind, say) is a `ConfigError` naming `source`.
+    """
+    done = threading.Event()
+    abandoned = threading.Event()
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            session = zenoh.open(conf)
+        except BaseException as exc:  # handed to the caller
+            box["error"] = exc
+        else:
+            box["session"] = session
+            if abandoned.is_set():
+                session.close()
+        done.set()
+
+    threading.Thread(target=work, name="zenoh-open", daemon=True).start()
+    deadline = None if timeout is None else time.monotonic() + timeout + 1.0  # Zenoh's own timer first
+    try:
+        while not done.wait(0.1):
+            if deadline is not None and time.monotonic() > deadline:
+                raise ConnectTimeout(f"no Zenoh endpoint answered within {timeout:g} s")
+    except BaseException:
+        abandoned.set()
+        if done.is_set() and "session" in box:
+            box["session"].close()
+        raise
+    error = box.get("error")
+    if error is None:
+        return box["session"]
+    text = _said(error)
+    if "Timeout" in text or "Unable to connect" in text:
+        raise ConnectTimeout(f"no Zenoh endpoint answered within {timeout:g} s ({text})" if timeout else text)
+    raise ConfigError(source, "options Zenoh can open a session with", text)
 
 
 def config(
@@ -106,14 +199,14 @@ def config(
     if lease_ms <= 0:
         raise ValueError(f"lease_ms {lease_ms}: expected a positive number of milliseconds")
     if config_file is not None:
-        conf = zenoh.Config.from_json5(Path(config_file).read_text())
+        conf = _read_config(config_file)
     else:
         conf = zenoh.Config()
     _set(conf, "mode", mode)
     if connect:
-        _set(conf, "connect/endpoints", list(connect))
+        _set(conf, "connect/endpoints", list(connect), "--connect")
     if listen:
-        _set(conf, "listen/endpoints", list(listen))
+        _set(conf, "listen/endpoints", list(listen), "--listen")
     elif mode == "peer" and config_file is None and connect and all(_is_loopback(e) for e in connect):
         # Zenoh's default peer listener is tcp/[::]:0 on every interface, and gossip then
         # has peers on one host link over eth0: keep a loopback run on loopback.
@@ -158,11 +251,18 @@ def default_qos(key: str) -> dict[str, Any]:
 class ZenohBus(Bus):
     """One node's Zenoh session as a `Bus`. Close it (idempotent), or the process hangs at exit."""
 
-    def __init__(self, name: str, conf: zenoh.Config, qos: Callable[[str], dict[str, Any]] = default_qos) -> None:
-        """Open the session. qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it)."""
+    def __init__(
+        self,
+        name: str,
+        conf: zenoh.Config,
+        qos: Callable[[str], dict[str, Any]] = default_qos,
+        open_timeout: float | None = None,
+        source: str = "the session options",
+    ) -> None:
+        """Open the session (`open_session`). qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it)."""
         super().__init__(name)
         self.qos = qos
-        self.session = zenoh.open(conf)
+        self.session = open_session(conf, open_timeout, source)
         self._entities: list[Any] = []  # subscribers, queryables: undeclared on close
         self._tokens: dict[str, Any] = {}  # liveliness tokens by key
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -310,7 +410,7 @@ def router(listen: Sequence[str], config_file: str | None = None, lease_ms: int 
     """An open router-mode session listening on `listen`; the caller closes it."""
     if not listen and config_file is None:
         raise ValueError("a router needs at least one listen endpoint")
-    return zenoh.open(config("router", listen=listen, config_file=config_file, lease_ms=lease_ms))
+    return open_session(config("router", listen=listen, config_file=config_file, lease_ms=lease_ms), source=config_file or "--listen")
 
 
 def run_router(
@@ -320,15 +420,19 @@ def run_router(
     lease_ms: int = 1000,
     poll: float = 0.2,
     until_gone: str | None = None,
+    ready: Callable[[], None] | None = None,
 ) -> None:
     """Run a router until stop_event is set (`fleet router`); always closes the session.
 
     until_gone: a liveliness key expression; the router also stops once a token matching
     it has appeared and gone (`fleet router --until-done RUN`: when the run's simulator ends).
 
+    ready: called once the session is open (`fleet router` then says it is listening).
     Waits in short slices so that a signal handler raising in the main thread is honoured.
     """
     session = router(listen, config_file, lease_ms)
+    if ready is not None:
+        ready()
     watcher = None
     try:
         if until_gone:

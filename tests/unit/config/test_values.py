@@ -140,13 +140,13 @@ def test_overrides_apply_before_validation_and_land_in_the_text() -> None:
         [
             "controller.horizon=10",
             "comms.loss=0.3",
-            "vessels[follower1].slot.angle_deg=-55",
+            "vessels[follower1].slot.angle_deg=-40",
             "run.name=my-run",
         ],
     )
     assert s.controller.horizon == 10.0
     assert s.comms.loss == 0.3
-    assert s.vessel("follower1").slot.angle == pytest.approx(math.radians(-55.0))  # type: ignore[union-attr]
+    assert s.vessel("follower1").slot.angle == pytest.approx(math.radians(-40.0))  # type: ignore[union-attr]
     assert s.run.name == "my-run"
     assert loads(s.text, source=s.source) == s
     assert tomllib.loads(s.text)["comms"]["loss"] == 0.3
