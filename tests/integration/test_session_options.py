@@ -19,6 +19,7 @@ NODES = {
     "vessel-agent": ["-m", "vessel_agent.main", "--id", "leader", "--run", "t"],
     "obstacle-gen": ["-m", "world_sim.obstacle_main", "--run", "t"],
     "world-sim": ["-m", "world_sim.main", "--scenario", SCENARIO, "--out", "OUT", "--run", "t"],
+    "viewer": ["-m", "fleet.viewer", "--run", "t", "--out", "OUT"],
     "fleet router": ["-m", "fleet.tools.cli", "router"],
 }
 CONFIGS = {
