@@ -32,6 +32,7 @@ from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.faults import Fate, FaultLayer
 from fleet.wire.inbox import Inbox, Liveliness
+from fleet.wire.validate import Validator
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
@@ -72,6 +73,7 @@ class Agent:
 
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
+        self.bus.use(Validator(self.scenario))  # nothing out of shape, range or window reaches the pilot
         self.bus.subscribe(k.clock, messages.Tick, put)
         self.bus.subscribe(k.state(self.id), messages.State, put)
         self.bus.subscribe(k.obstacles, messages.Obstacles, put)
@@ -284,7 +286,11 @@ class Agent:
             heard.difference_update([j for j in heard if j < k - 1])
 
     def publish_stats(self) -> None:
-        counters = dict(self.counters) | {"rejected": sum(self.bus.rejected.values()), "links": self.faults.summary()}
+        counters = dict(self.counters) | {
+            "rejected": sum(self.bus.rejected.values()),
+            "rejections": self.bus.rejection_counts(),
+            "links": self.faults.summary(),
+        }
         name = f"vessel-agent:{self.id}"
         stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
         self.bus.publish(self.keys.stats, stats)

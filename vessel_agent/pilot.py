@@ -261,8 +261,34 @@ def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
     return speeds
 
 
+def usable(report: Report) -> bool:
+    """Whether a peer's report can be used: finite numbers, a (J, 2) plan of J >= 2 points
+    and a positive step (the bus validates what it delivers; the pilot never trusts it)."""
+    plan = report.plan
+    numbers = (report.t, report.x, report.y, report.course, report.speed, report.n, report.plan_step)
+    if not isinstance(plan, np.ndarray) or plan.ndim != 2 or plan.shape[1] != 2 or len(plan) < 2:
+        return False
+    return bool(np.isfinite(plan).all()) and all(np.isfinite(numbers)) and report.plan_step > 0.0
+
+
+def guarded(snap: Snapshot) -> Snapshot:
+    """The snapshot without what no single message may bring into a decision: an unusable
+    report is no report, an obstacle or contact row with a non-finite number is not there."""
+    reports = {pid: r for pid, r in snap.reports.items() if usable(r)}
+    obstacles = snap.obstacles
+    if obstacles.ndim != 2 or obstacles.shape[1] != 5:
+        obstacles = np.zeros((0, 5))
+    elif not np.isfinite(obstacles).all():
+        obstacles = obstacles[np.isfinite(obstacles).all(axis=1)]
+    contacts = {cid: ct for cid, ct in snap.contacts.items() if np.isfinite((ct.x, ct.y, ct.course, ct.speed)).all()}
+    if len(reports) == len(snap.reports) and obstacles is snap.obstacles and len(contacts) == len(snap.contacts):
+        return snap
+    return replace(snap, reports=reports, obstacles=obstacles, contacts=contacts)
+
+
 def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     """Decide one control tick: target, internal obstacles, thrust limit, CAS (sec. III-IV)."""
+    snap = guarded(snap)
     c, v = pilot.controller, pilot.vessel
     p = v.model
     obstacles = detected(snap.obstacles, snap.state[:2], c)

@@ -10,6 +10,7 @@ from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.inbox import Inbox, Liveliness
+from fleet.wire.validate import Validator
 from world_sim import obstacles
 
 NAME = "obstacle-gen"
@@ -21,6 +22,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     keys = messages.Keys(run_name)
     field = obstacles.build(scenario)
     inbox = Inbox()
+    bus.use(Validator(scenario))
     bus.subscribe(keys.clock, messages.Tick, inbox.put)
     bus.watch(keys.alive_any("world-sim"), inbox.watcher())
     bus.token(keys.alive("obstacle-gen", NAME))
@@ -44,6 +46,6 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
             case messages.Tick(k=k, t=t):
                 bus.publish(keys.obstacles, messages.Obstacles(sender=NAME, k=k, t=t, ids=field.ids, circles=field.at(t)))
                 sent += 1
-    counters = {"sent": sent, "rejected": sum(bus.rejected.values())}
+    counters = {"sent": sent, "rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
     bus.publish(keys.stats, stats)

@@ -37,6 +37,7 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
         "vessels": vessels,
         "comms": comms,
         "node_counters": extra.get("node_counters", {}),
+        "rejected": extra.get("rejected", {}),  # dropped messages: node -> key kind -> reason -> count
         "events": sorted(world.events, key=lambda e: e["t"]),
         "nodes": extra.get("nodes", []),
     }

@@ -21,6 +21,7 @@ from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.inbox import Inbox, Liveliness
+from fleet.wire.validate import Validator
 from world_sim import rundir
 from world_sim.barrier import Barrier
 from world_sim.world import World
@@ -61,6 +62,7 @@ class Simulator:
         self.finished = False  # after the last tick, agents leaving is not news
         self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
         self.hears: dict[str, set[str]] = {}  # which nodes each agent says it hears
+        self.validator = Validator(scenario)
 
     @property
     def alive(self) -> set[str]:
@@ -69,6 +71,7 @@ class Simulator:
 
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
+        self.bus.use(self.validator)
         self.bus.subscribe(k.all_commands, messages.Command, put)
         self.bus.subscribe(k.obstacles, messages.Obstacles, put)
         self.bus.subscribe(k.stats, messages.Stats, put)
@@ -205,6 +208,7 @@ class Simulator:
     def publish_tick(self, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
         """The tick and every vessel's state (or only some vessels', when resending)."""
         world = self.world
+        self.validator.at(k)  # the window of what the simulator accepts follows its clock
         self.bus.publish(self.keys.clock, messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
         for vessel in self.agent_ids:
             if only is None or vessel in only:
@@ -239,7 +243,8 @@ class Simulator:
         nodes = [{"name": NAME, "pid": os.getpid(), "host": socket.gethostname()}]
         nodes += [{"name": s.name, "pid": s.pid, "host": s.host} for s in sorted(stats, key=lambda s: s.name)]
         rejected = sum(self.bus.rejected.values()) + sum(int(s.counters.get("rejected", 0)) for s in stats)
-        per_node = {s.name: {k: v for k, v in s.counters.items() if k != "links"} for s in stats}
+        per_node = {s.name: {k: v for k, v in s.counters.items() if k not in ("links", "rejections")} for s in stats}
+        by_node = {NAME: self.bus.rejection_counts()} | {s.name: s.counters.get("rejections", {}) for s in stats}
         links: dict[str, dict] = {}
         for s in stats:
             links |= s.counters.get("links", {})
@@ -260,6 +265,7 @@ class Simulator:
             nodes=nodes,
             comms=comms,
             node_counters=per_node,
+            rejected={name: counts for name, counts in sorted(by_node.items()) if counts},
             meta=self.meta,
         )
         if self.out_dir is not None:

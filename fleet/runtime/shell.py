@@ -1,17 +1,20 @@
 """What every process shell shares: endpoint options, signals, fetching the scenario.
 
 A node started by hand on another machine needs only the run name and an endpoint: it
-fetches the scenario from the simulator's queryable (`fleet/<run>/scenario`).
+fetches the scenario from the simulator's queryable (`fleet/<run>/scenario`), and the run's
+key (``FLEET_RUN_KEY``, or ``--key-file``) if the run is authenticated.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from types import FrameType
 
 from fleet.config import scenario as scenario_io
@@ -24,7 +27,10 @@ log = logging.getLogger(__name__)
 ENDPOINT_HELP = """
 Endpoints are Zenoh locators such as tcp/192.168.1.10:7447. Multicast scouting is off:
 name at least one endpoint to connect to (a `fleet router`, or the simulator's --listen).
+With a run key (FLEET_RUN_KEY in the environment, which `fleet run` sets for its nodes, or
+--key-file) every payload is signed and checked; without one the bus is unauthenticated.
 """
+KEY_ENV = "FLEET_RUN_KEY"
 
 
 class Stop(Exception):
@@ -47,7 +53,14 @@ def add_bus_options(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
     ap.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh session mode (default peer)")
     ap.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file; the options above override it")
+    ap.add_argument("--key-file", metavar="FILE", help=f"the run key, to sign and check every message (default: ${KEY_ENV})")
     ap.add_argument("--log-level", default="WARNING")
+
+
+def run_key(key_file: str | None, env: Mapping[str, str] = os.environ) -> bytes | None:
+    """The run key from `key_file` (its text, stripped) or the environment; None: no key."""
+    text = Path(key_file).read_text().strip() if key_file else env.get(KEY_ENV, "").strip()
+    return text.encode() if text else None
 
 
 def open_bus(name: str, args: argparse.Namespace) -> Bus:
@@ -55,7 +68,10 @@ def open_bus(name: str, args: argparse.Namespace) -> Bus:
     from fleet.wire import zenoh_bus
 
     conf = zenoh_bus.config(mode=args.mode, connect=args.connect, listen=args.listen, config_file=args.zenoh_config)
-    return zenoh_bus.ZenohBus(name, conf)
+    key = run_key(getattr(args, "key_file", None))
+    if key is None:
+        log.warning("%s: no run key (%s or --key-file): the bus is unauthenticated", name, KEY_ENV)
+    return zenoh_bus.ZenohBus(name, conf, key=key)
 
 
 def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:

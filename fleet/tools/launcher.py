@@ -10,6 +10,7 @@ import ctypes
 import json
 import logging
 import os
+import secrets
 import signal
 import socket
 import subprocess
@@ -240,6 +241,7 @@ def run_zenoh(
         viz_child = Child(viz_node.NAME, node_argv("fleet.viewer.viz", *viz_args), optional=True)
         children.append(viz_child)
     env = dict(os.environ)
+    env["FLEET_RUN_KEY"] = secrets.token_hex(32)  # this run's key: its nodes sign and check every message
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     started = time.monotonic()
     for ch in children:
@@ -250,7 +252,7 @@ def run_zenoh(
     alive: set[str] = set()
     agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
     try:
-        with zenoh_bus.ZenohBus("fleet", zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"])) as bus:
+        with zenoh_bus.ZenohBus("fleet", zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), key=env["FLEET_RUN_KEY"].encode()) as bus:
             bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
             bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)
             bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))

@@ -6,6 +6,10 @@ in-memory one here (every node of a run in one process, for fast deterministic t
 the Zenoh one in `fleet.wire.zenoh_bus`. Both encode and decode every message with the real
 codec, so the in-memory bus tests the wire format too.
 
+With a run key the bus seals what it publishes and drops what does not verify
+(`messages.seal`); with a validator (`use`) it also drops what the receiving node would not
+accept (`fleet.wire.validate`). Every drop is counted by key kind and reason (`rejections`).
+
 Callbacks run on the bus's own thread (Zenoh's, or the publisher's here): they must be
 short and must not call back into the bus; nodes hand messages to a queue.
 """
@@ -18,7 +22,7 @@ import threading
 from abc import ABC, abstractmethod
 from collections import Counter
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 from fleet.wire import messages
 
@@ -26,6 +30,12 @@ log = logging.getLogger(__name__)
 
 Handler = Callable[[Any], None]
 Watcher = Callable[[str, bool], None]
+
+
+class Check(Protocol):
+    """What a bus asks of a validator: why a decoded message is refused, or None."""
+
+    def check(self, key: str, msg: Any) -> str | None: ...
 
 
 def matches(pattern: str, key: str) -> bool:
@@ -40,28 +50,55 @@ def matches(pattern: str, key: str) -> bool:
 class Bus(ABC):
     """What a node needs from the middleware."""
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, key: bytes | None = None) -> None:
+        """key: the run key that seals and checks every payload (None: unauthenticated)."""
         self.name = name
+        self.key = key
+        self.validator: Check | None = None
         self.rejected: Counter[str] = Counter()  # by claimed sender or key
-        self._logged: set[str] = set()
+        self.rejections: Counter[tuple[str, str]] = Counter()  # by (key kind, reason)
+        self._logged: set[tuple[str, str]] = set()
         self._lock = threading.Lock()
 
-    def reject(self, key: str, reason: str) -> None:
-        """Count a malformed message and log it once per source."""
+    def use(self, validator: Check) -> None:
+        """Judge every decoded message with `validator` before it reaches a handler."""
+        self.validator = validator
+
+    def reject(self, key: str, reason: str, detail: str = "") -> None:
+        """Count a dropped message and log it once per source and reason."""
         source = messages.Keys.vessel_of(key) or key
         with self._lock:
             self.rejected[source] += 1
-            first = source not in self._logged
-            self._logged.add(source)
+            self.rejections[(messages.Keys.kind_of(key), reason)] += 1
+            first = (source, reason) not in self._logged
+            self._logged.add((source, reason))
         if first:
-            log.warning("%s: dropped a malformed message on %s: %s", self.name, key, reason)
+            log.warning("%s: dropped a message on %s (%s): %s", self.name, key, reason, detail or reason)
+
+    def rejection_counts(self) -> dict[str, dict[str, int]]:
+        """The drops so far, by key kind then reason (metrics.json's ``rejected``)."""
+        with self._lock:
+            items = sorted(self.rejections.items())
+        out: dict[str, dict[str, int]] = {}
+        for (kind, reason), n in items:
+            out.setdefault(kind, {})[reason] = n
+        return out
+
+    def seal(self, key: str, msg: Any) -> bytes:
+        """A message as the payload to publish on key: encoded, and sealed with the run key."""
+        return messages.seal(messages.encode(msg), key, self.key)
 
     def deliver(self, key: str, payload: bytes, expect: type | None, handler: Handler) -> None:
-        """Decode a payload for a subscriber, or count and drop it; never raise."""
+        """Check, decode and validate a payload for a subscriber, or count and drop it; never raise."""
         try:
-            msg = messages.decode(payload, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
+            body = messages.unseal(payload, key, self.key)
+            msg = messages.decode(body, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
         except messages.Rejected as exc:
-            self.reject(key, str(exc))
+            self.reject(key, exc.reason, str(exc))
+            return
+        reason = self.validator.check(key, msg) if self.validator is not None else None
+        if reason is not None:
+            self.reject(key, reason)
             return
         handler(msg)
 
@@ -121,13 +158,13 @@ class Hub:
 class MemoryBus(Bus):
     """One node's handle on a `Hub`: delivery is synchronous, in the publisher's thread."""
 
-    def __init__(self, hub: Hub, name: str) -> None:
-        super().__init__(name)
+    def __init__(self, hub: Hub, name: str, key: bytes | None = None) -> None:
+        super().__init__(name, key)
         self.hub = hub
         self.closed = False
 
     def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, messages.encode(msg))
+        self.publish_raw(key, self.seal(key, msg))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         with self.hub.lock:

@@ -8,11 +8,19 @@ is a msgpack map::
 numpy arrays travel as ``{"shape": [...], "data": <float64 little-endian bytes>}``, so a
 float crosses the bus bit for bit. `decode` never trusts its input: anything malformed,
 of another schema version, of an unexpected kind, or claiming a sender other than the one
-its key names raises `Rejected`, which the bus counts and drops.
+its key names raises `Rejected`, which the bus counts and drops. What a well-formed message
+may say (shapes, ranges, senders, ticks) is `fleet.wire.validate`'s to judge.
+
+With a run key, every payload travels sealed: the message bytes as above, unchanged, then
+``HMAC-SHA256(run key, key expression + NUL + message bytes)`` (32 bytes); `unseal` drops
+anything whose tag does not verify (`seal`, `unseal`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import math
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
@@ -24,8 +32,41 @@ from fleet.core.report import Report
 SCHEMA = 1
 
 
+MAX_NDIM = 4  # no message carries an array of more axes
+TAG = 32  # bytes of HMAC-SHA256 after a sealed message
+
+
 class Rejected(ValueError):
-    """A payload that is not a valid message of the expected kind and sender."""
+    """A payload that is not a valid message of the expected kind and sender.
+
+    reason: the counter it is filed under (``malformed``, ``sender``, ``signature``, or one
+    of `fleet.wire.validate`'s).
+    """
+
+    def __init__(self, detail: str, reason: str = "malformed") -> None:
+        super().__init__(detail)
+        self.reason = reason
+
+
+def _tag(run_key: bytes, key: str, message: bytes) -> bytes:
+    return hmac.new(run_key, key.encode() + b"\0" + message, hashlib.sha256).digest()
+
+
+def seal(message: bytes, key: str, run_key: bytes | None) -> bytes:
+    """The payload to put on `key`: the message bytes, then their tag when there is a run key."""
+    return message if run_key is None else message + _tag(run_key, key, message)
+
+
+def unseal(payload: bytes, key: str, run_key: bytes | None) -> bytes:
+    """The message bytes of a payload heard on `key`; `Rejected` (signature) if its tag is wrong."""
+    if run_key is None:
+        return payload
+    if len(payload) < TAG:
+        raise Rejected("no signature", "signature")
+    message, tag = payload[:-TAG], payload[-TAG:]
+    if not hmac.compare_digest(tag, _tag(run_key, key, message)):
+        raise Rejected("bad signature", "signature")
+    return message
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,10 +217,10 @@ def _unpack_value(kind: str, name: str, value: Any) -> Any:
         if not isinstance(value, dict) or not isinstance(value.get("data"), bytes):
             raise Rejected(f"{name}: expected an array")
         shape = value.get("shape")
-        if not isinstance(shape, list) or not all(isinstance(s, int) and s >= 0 for s in shape):
+        if not isinstance(shape, list) or len(shape) > MAX_NDIM or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in shape):
             raise Rejected(f"{name}: expected an array shape")
-        count = int(np.prod(shape)) if shape else 1
-        if len(value["data"]) != 8 * count:
+        count = math.prod(shape)  # exact: a huge shape cannot overflow to a small count
+        if len(value["data"]) != 8 * count or (count == 0 and any(s > 2**31 for s in shape)):
             raise Rejected(f"{name}: array data does not match its shape")
         return np.frombuffer(value["data"], dtype="<f8").reshape(shape).astype(float)
     if kind == "strs":
@@ -252,7 +293,7 @@ def decode(payload: bytes, expect: type | None = None, sender: str | None = None
     if extra:
         raise Rejected(f"unknown fields {sorted(extra)}")
     if sender is not None and values.get("sender") != sender:
-        raise Rejected(f"claims sender {values.get('sender')!r} on a key of {sender!r}")
+        raise Rejected(f"claims sender {values.get('sender')!r} on a key of {sender!r}", "sender")
     return cls(**values)
 
 
@@ -342,6 +383,11 @@ class Keys:
         """The role and name a liveliness key names (``.../alive/<role>/<name>``)."""
         role, _, name = key.rpartition("/")
         return role.rpartition("/")[2], name
+
+    @staticmethod
+    def kind_of(key: str) -> str:
+        """What a key carries, as counted: ``clock``, ``state``, ``report``, ``events``..."""
+        return key.rstrip("/").rpartition("/")[2]
 
     @staticmethod
     def vessel_of(key: str) -> str | None:

@@ -54,7 +54,6 @@ from typing import Any
 
 import zenoh
 
-from fleet.wire import messages
 from fleet.wire.bus import Bus, Handler, Watcher
 
 log = logging.getLogger(__name__)
@@ -158,9 +157,10 @@ def default_qos(key: str) -> dict[str, Any]:
 class ZenohBus(Bus):
     """One node's Zenoh session as a `Bus`. Close it (idempotent), or the process hangs at exit."""
 
-    def __init__(self, name: str, conf: zenoh.Config, qos: Callable[[str], dict[str, Any]] = default_qos) -> None:
-        """Open the session. qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it)."""
-        super().__init__(name)
+    def __init__(self, name: str, conf: zenoh.Config, qos: Callable[[str], dict[str, Any]] = default_qos, key: bytes | None = None) -> None:
+        """Open the session. qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it);
+        key: the run key (`fleet.wire.bus.Bus`)."""
+        super().__init__(name, key)
         self.qos = qos
         self.session = zenoh.open(conf)
         self._entities: list[Any] = []  # subscribers, queryables: undeclared on close
@@ -185,7 +185,7 @@ class ZenohBus(Bus):
             return pub
 
     def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, messages.encode(msg))
+        self.publish_raw(key, self.seal(key, msg))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""

@@ -26,7 +26,7 @@ import pytest
 
 zenoh = pytest.importorskip("zenoh")
 
-from fleet import messages  # noqa: E402
+from fleet.wire import messages  # noqa: E402
 from fleet.wire.messages import Keys  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
