@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import secrets
 import socket
 import sys
 import threading
@@ -178,6 +179,7 @@ def run_zenoh(
         viz_child = Child(viz_node.NAME, node_argv("fleet.viewer", *viz_args), optional=True)
         children.append(viz_child)
     env = dict(os.environ)
+    env["FLEET_RUN_KEY"] = secrets.token_hex(32)  # this run's key: its nodes sign and check every message
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     keys = messages.Keys(name)
     holders = liveliness_holders(keys, children, [v.id for v in scenario.vessels], viz_child)

@@ -150,7 +150,8 @@ class Supervisor:
         ticks: list[float] = []
         faults: list[messages.Event] = []
         alive: set[str] = set()
-        with zenoh_bus.ZenohBus("fleet", conf) as bus:  # type: ignore[arg-type]
+        key = self.env.get("FLEET_RUN_KEY", "").encode() or None  # the run's key: hear the signed clock and events
+        with zenoh_bus.ZenohBus("fleet", conf, key=key) as bus:  # type: ignore[arg-type]
             try:
                 bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
                 bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)

@@ -58,7 +58,6 @@ from typing import Any
 
 import zenoh
 
-from fleet.wire import messages
 from fleet.wire.bus import Bus, Handler, Watcher
 
 log = logging.getLogger(__name__)
@@ -258,9 +257,11 @@ class ZenohBus(Bus):
         qos: Callable[[str], dict[str, Any]] = default_qos,
         open_timeout: float | None = None,
         source: str = "the session options",
+        key: bytes | None = None,
     ) -> None:
-        """Open the session (`open_session`). qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it)."""
-        super().__init__(name)
+        """Open the session (`open_session`). qos(key) gives `declare_publisher`'s keyword arguments (benchmarks vary it);
+        key: the run key that signs and checks every payload (`fleet.wire.bus.Bus`)."""
+        super().__init__(name, key)
         self.qos = qos
         self.session = open_session(conf, open_timeout, source)
         self._entities: list[Any] = []  # subscribers, queryables: undeclared on close
@@ -285,7 +286,7 @@ class ZenohBus(Bus):
             return pub
 
     def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, messages.encode(msg))
+        self.publish_raw(key, self.seal(key, msg))
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""
