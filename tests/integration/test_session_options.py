@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import signal
+import os
 import subprocess
 import sys
 import time
@@ -31,7 +32,8 @@ CONFIGS = {
 
 def start(argv: list[str], tmp_path: Path) -> subprocess.Popen:
     argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
-    return subprocess.Popen([sys.executable, *argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    env = os.environ | {"FLEET_RUN_KEY": "test-key"}  # a keyed node: its only line is the error
+    return subprocess.Popen([sys.executable, *argv], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
 def absent_router() -> str:
