@@ -80,12 +80,28 @@ class Agent:
         self.announce()
 
     def warm_up(self) -> None:
-        """One throwaway decision, so that compiling the kernels is not timed as a decision."""
+        """Throwaway decisions before the token goes up, so that no kernel compiles on the clock.
+
+        Every numba kernel a run can call is called here with the argument types the run
+        will use: the rollout (every decision), and the safety distances, which a decision
+        only computes when something is in range (`cost.safety` returns early with no
+        tracks). With one decision in open water the first obstacle in range compiled
+        `min_edge` mid-run: 0.87-3.3 s for that tick on a cold cache. So: once in open water,
+        once with a fixed obstacle and a moving one just ahead. The cost (seconds on a cold
+        cache, about 0.3 s on a warm one) is kept as the `warmup_ms` counter, which
+        metrics.json reports under node_counters, apart from the T column.
+        """
+        started = time.perf_counter()
         v = self.scenario.vessel(self.id)
         state = np.zeros(9)
         state[:3] = (v.start[0], v.start[1], v.heading)
-        snap = pilot.Snapshot(0.0, state, np.zeros((0, 5)), {}, {}, v.role, self.scenario.leader.id)
-        pilot.step(self.pilot, snap, pilot.Memory())
+        ahead = np.array([np.cos(v.heading), np.sin(v.heading)])
+        fixed = (*(np.asarray(v.start[:2]) + 60.0 * ahead), 10.0, 0.0, 0.0)
+        moving = (*(np.asarray(v.start[:2]) + 90.0 * ahead), 5.0, -ahead[0], -ahead[1])
+        for obstacles in (np.zeros((0, 5)), np.array([fixed, moving], dtype=float)):
+            snap = pilot.Snapshot(0.0, state, obstacles, {}, {}, v.role, self.scenario.leader.id)
+            pilot.step(self.pilot, snap, pilot.Memory())
+        self.counters["warmup_ms"] = round(1e3 * (time.perf_counter() - started))
 
     def run(self, idle_timeout: float = 120.0) -> None:
         """Serve ticks until the run is done, the simulator is gone, or a `kill` control."""

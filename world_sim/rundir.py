@@ -22,6 +22,8 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
             vessels[vessel]["peer_knowledge"] = {k[5:]: v for k, v in sorted(counters.items()) if k.startswith("peer_")}
             vessels[vessel]["fallback_decisions"] = counters.get("fallback", 0)
             vessels[vessel]["rejoins"] = counters.get("rejoins", 0)
+            if "warmup_ms" in counters:  # compiling before the clock started: not in T
+                vessels[vessel]["warmup_s"] = counters["warmup_ms"] / 1000.0
     comms = {"sent": 0, "delivered": 0, "dropped": 0, "rejected": 0, "latency_mean": 0.0} | extra.get("comms", {})
     return {
         "scenario": scenario.run.name,

@@ -26,25 +26,31 @@ class Progress:
 
     def __call__(self, t: float, total: float) -> None:
         now = time.monotonic()
-        # On a terminal, redraw ten times a second; in a log, a line every 10 %.
+        frac = min(1.0, max(0.0, t / total)) if total > 0 else 1.0
+        # On a terminal, redraw ten times a second (and once at the end); in a log, one line
+        # per new 10 % step and never the same step twice (the end is reported over and over
+        # while the nodes shut down).
         tty = self.stream.isatty()
-        if tty and now - self.last < 0.1 and t < total:
-            return
-        if not tty:
-            step = int(10 * min(1.0, t / total)) if total > 0 else 10
-            if step <= self.last_step and t < total:
+        if tty:
+            done = frac >= 1.0
+            if (now - self.last < 0.1 and not done) or (done and self.last_step == 10):
+                return
+            self.last_step = 10 if done else self.last_step
+        else:
+            step = int(10 * frac)
+            if step <= self.last_step:
                 return
             self.last_step = step
         self.last = now
-        frac = min(1.0, t / total) if total > 0 else 1.0
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        end = "" if tty else "\n"
-        self.stream.write(f"\r{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall{end}")
+        line = f"{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall"
+        self.stream.write(f"\r{line}" if tty else f"{line}\n")
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.stream.isatty() and self.last:  # end the redrawn line; a log's lines are ended
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def _fmt(stats: dict | None, key: str, digits: int) -> str:
