@@ -4,9 +4,10 @@
 #   vessel-agent --id ID --run NAME --connect tcp/world-sim:7447
 #   fleet router --listen tcp/0.0.0.0:7447
 #
-# It builds with NO network: every Python package comes from ./wheelhouse (made on the host by
-# scripts/build-wheelhouse), the project itself is built from this tree against the
-# setuptools wheel in there. Two bases (docs/deploy.md):
+# With ./wheelhouse (made by `make images` / scripts/build-wheelhouse) it builds with NO
+# network: every Python package comes from there, and the project is built from this tree
+# against the setuptools wheel in there. Without a wheelhouse (a bare clone, with a registry)
+# pip installs from the package index instead: `docker compose up --build` works as is. Two bases (docs/deploy.md):
 #   docker build --target node -t fleet-node .                                  # python:3.11-slim
 #   docker build --target node --build-arg BASE=fleet-base:local -t fleet-node .  # scripts/build-base-image
 # Never --pull: with the local base there is no registry to pull from.
@@ -38,22 +39,33 @@ ENV PATH=/opt/venv/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/
     PIP_NO_INDEX=1 \
     NUMBA_CACHE_DIR=/var/cache/fleet/numba
 
-# --- deps: a venv with the node runtime (zenoh, numpy, msgpack, numba), offline ------------
+# --- deps: a venv with the node runtime (zenoh, numpy, msgpack, numba) ---------------------
+# With ./wheelhouse (scripts/build-wheelhouse, `make images`): offline, pinned. Without it (a
+# bare clone on a machine with a registry: `docker compose up --build`): from the package
+# index. The glob makes the COPY work when wheelhouse/ does not exist (pyproject.toml is
+# always there, so the source list is never empty).
 FROM base AS deps
-COPY wheelhouse/ /wheelhouse/
-RUN python3 -m venv /opt/venv \
- && /opt/venv/bin/pip install --no-index --find-links /wheelhouse -r /wheelhouse/requirements-node.txt \
- && /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__)" \
- && find /opt/venv/lib/python3*/site-packages/numpy /opt/venv/lib/python3*/site-packages/numba \
+ARG NODE_REQS="eclipse-zenoh>=1.10,<1.11 numpy>=1.26 msgpack>=1.0 numba>=0.60"
+COPY pyproject.toml wheelhous[e] /wheelhouse/
+RUN set -eu; python3 -m venv /opt/venv; \
+    if [ -f /wheelhouse/requirements-node.txt ]; then \
+        /opt/venv/bin/pip install --no-index --find-links /wheelhouse -r /wheelhouse/requirements-node.txt; \
+    else \
+        echo "no wheelhouse: installing from the package index"; \
+        env -u PIP_NO_INDEX /opt/venv/bin/pip install -q $NODE_REQS; \
+    fi; \
+    /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__)"; \
+    find /opt/venv/lib/python3*/site-packages/numpy /opt/venv/lib/python3*/site-packages/numba \
          -depth -type d -name tests -exec rm -rf {} +
 
-# --- project: the fleet wheel built from this tree (setuptools from the wheelhouse) --------
+# --- project: the fleet wheel built from this tree (setuptools from the wheelhouse, or the index)
 FROM deps AS project
 COPY pyproject.toml README.m[d] /src/
 COPY fleet/ /src/fleet/
 COPY world_sim/ /src/world_sim/
 COPY vessel_agent/ /src/vessel_agent/
-RUN /opt/venv/bin/pip wheel --no-deps --no-index --find-links /wheelhouse -w /dist /src >/tmp/wheel.log 2>&1 \
+RUN if [ -f /wheelhouse/requirements-node.txt ]; then set -- --no-index --find-links /wheelhouse; else set --; unset PIP_NO_INDEX; fi; \
+    /opt/venv/bin/pip wheel --no-deps "$@" -w /dist /src >/tmp/wheel.log 2>&1 \
       || { cat /tmp/wheel.log; exit 1; }; \
     ls /dist/fleet-*.whl
 
@@ -83,10 +95,16 @@ CMD ["world-sim", "--help"]
 
 # --- viz: the node image plus rerun-sdk, for the Rerun visualiser -------------------------
 FROM deps AS viz-deps
-RUN test -f /wheelhouse/requirements-viz.txt \
-      || { echo "no wheelhouse/requirements-viz.txt: run scripts/build-wheelhouse without FLEET_WHEELHOUSE_VIZ=0" >&2; exit 1; } \
- && /opt/venv/bin/pip install --no-index --find-links /wheelhouse -r /wheelhouse/requirements-viz.txt \
- && /opt/venv/bin/python -c "import rerun; print('rerun', rerun.__version__)"
+ARG VIZ_REQS="rerun-sdk>=0.41,<0.42"
+RUN set -eu; \
+    if [ -f /wheelhouse/requirements-viz.txt ]; then \
+        /opt/venv/bin/pip install --no-index --find-links /wheelhouse -r /wheelhouse/requirements-viz.txt; \
+    elif [ -f /wheelhouse/requirements-node.txt ]; then \
+        echo "wheelhouse without requirements-viz.txt: run scripts/build-wheelhouse without FLEET_WHEELHOUSE_VIZ=0" >&2; exit 1; \
+    else \
+        env -u PIP_NO_INDEX /opt/venv/bin/pip install -q $VIZ_REQS; \
+    fi; \
+    /opt/venv/bin/python -c "import rerun; print('rerun', rerun.__version__)"
 
 FROM base AS viz
 COPY --from=viz-deps /opt/venv /opt/venv

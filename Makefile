@@ -4,21 +4,27 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test bench lint clean
+.PHONY: install run test bench lint clean images
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[test,report]'
+	$(BIN)/pip install -q --disable-pip-version-check --upgrade pip
+	$(BIN)/pip install -q -e '.[test,report]' --config-settings editable_mode=compat
 	touch $(STAMP)
 
 run: install
 	$(BIN)/fleet run scenarios/paper-test-1.toml
 
+# Everything `docker compose up` needs with no container registry (scripts/make-images):
+# debootstrap, the Compose v2 plugin, fleet-base:local, ./wheelhouse, fleet-node:local.
+# Idempotent: a step whose inputs did not change is skipped. VIEWER=1 adds fleet-viz:local.
+images: install
+	scripts/make-images
+
 test: install
-	$(BIN)/python -m pytest --durations=15
+	$(BIN)/python -m pytest --durations=15 $(PYTEST_ARGS)
 
 bench: install
 	$(BIN)/python benchmarks/decision.py

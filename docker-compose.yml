@@ -1,8 +1,9 @@
-# Paper Test one as one container per node, on a private network (docs/deploy.md).
+# paper-test-1 (paper-test-1.toml) as one container per node, on a private network (docs/deploy.md).
+# Written by `fleet compose scenarios/paper-test-1.toml --viewer`: regenerate it rather than edit it.
 #
-#   scripts/build-images              # fleet-node:local, offline (wheelhouse + fleet-base:local)
-#   docker-compose up                 # or `docker compose up` with Compose v2
-#   docker-compose down
+#   make images                       # fleet-node:local etc., with no registry (scripts/make-images)
+#   docker compose up                 # or `docker-compose up` (Compose v1)
+#   docker compose down
 #
 # The run directory appears in ./runs/compose/<run>/ (metrics.json, timeseries.csv, ...).
 # Every node exits by itself when the run is over, so a plain `up` returns when it is done.
@@ -12,31 +13,26 @@
 #
 # Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
 # (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one
-# container off (docker network disconnect) then takes down that container's link only;
-# with peers meshed to one another (the topology `fleet run` uses on one host) a cut peer
-# also stalled the others' sends to it, and a second agent's token dropped with it.
-# Multicast scouting is off in the code (fleet/zenoh_bus.py), so nothing leaves the network.
+# container off (docker network disconnect) then takes down that container's link only.
+# Multicast scouting is off in the code (fleet/wire/zenoh_bus.py), so nothing leaves the network.
 #
 # Variables (environment or an .env file next to this one):
 #   FLEET_RUN=paper-test-1             run name: every key under fleet/<run>/, and the run dir
-#   FLEET_SCENARIO=paper-test-1.toml   a file in ./scenarios (mounted read-only)
+#   FLEET_SCENARIO=paper-test-1.toml   a file in ./scenarios (mounted read-only); its vessels
+#                                      must be this file's: leader, follower1, follower2
 #   FLEET_SIM_ARGS / FLEET_AGENT_ARGS  extra arguments, e.g. "--realtime 4" / "--realtime"
 #   FLEET_NETEM_LOSS / _DELAY / _JITTER / _METHOD   network faults on EVERY node container
 #                                      (scripts/container-entrypoint); for one container
 #                                      only, set them in a docker-compose.override.yml
 #   FLEET_NODE_IMAGE / FLEET_VIZ_IMAGE image names (default fleet-node:local, fleet-viz:local)
+#   FLEET_BASE=python:3.11-slim        base of `up --build` (with a registry; no wheelhouse needed)
 #   FLEET_VIZ_WEB_PORT=9090, FLEET_VIZ_GRPC_PORT=9876   host ports of the viewer (profile viz)
 #
-# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local: scripts/build-images --viz,
-# with rerun-sdk in the wheelhouse). A lockstep run is over in seconds, so watch a realtime
-# one:  FLEET_SIM_ARGS="--realtime 1" FLEET_AGENT_ARGS=--realtime docker-compose --profile viz up
+# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local: VIEWER=1 make images). A
+# lockstep run is over in seconds, so watch a realtime one:
+#   FLEET_SIM_ARGS="--realtime 1" FLEET_AGENT_ARGS=--realtime docker compose --profile viz up
 # then open http://localhost:9090 (from another machine: docs/deploy.md). The viewer keeps
 # serving FLEET_VIZ_LINGER=120 s after the run.
-#
-# The vessel services mirror the [[vessels]] of scenarios/paper-test-1.toml; another
-# scenario with other ids needs its own agent services.
-
-version: "3.9"
 
 x-node: &node
   image: ${FLEET_NODE_IMAGE:-fleet-node:local}
@@ -116,7 +112,7 @@ services:
     hostname: viz
     depends_on: [world-sim]
     command: >-
-      python -m fleet.viewer.viz --mode web --run ${FLEET_RUN:-paper-test-1}
+      python -m fleet.viewer --viewer web --run ${FLEET_RUN:-paper-test-1}
       --session-mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
       --linger ${FLEET_VIZ_LINGER:-120} ${FLEET_VIZ_ARGS:-}
     networks: [fleet, viz-public]

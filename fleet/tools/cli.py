@@ -1,4 +1,4 @@
-"""`fleet run | check | report | sweep | router`: what a user runs (docs/spec.md, "Commands")."""
+"""`fleet run | check | report | sweep | router | compose`: what a user runs (docs/spec.md, "Commands")."""
 
 from __future__ import annotations
 
@@ -175,6 +175,24 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return int(sweep_cmd.command(args))
 
 
+def cmd_compose(args: argparse.Namespace) -> int:
+    from fleet.tools import compose
+
+    sc = load_or_exit(args.scenario, [])
+    out = Path(args.output) if args.output and args.output != "-" else None
+    try:
+        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer)
+    except ValueError as exc:
+        print(f"fleet: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if out is None:
+        sys.stdout.write(text)
+    else:
+        out.write_text(text)
+        print(f"{out}: {len(sc.vessels)} vessel services; run it with docker compose -f {out} up", file=sys.stderr)
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -215,6 +233,12 @@ def parser() -> argparse.ArgumentParser:
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone")
     router.set_defaults(func=cmd_router)
+
+    comp = sub.add_parser("compose", help="write a compose file that runs a scenario as one container per node")
+    comp.add_argument("scenario")
+    comp.add_argument("-o", "--output", metavar="FILE", help="where to write it (default: standard output)")
+    comp.add_argument("--viewer", action="store_true", help="add the Rerun web viewer service (profile viz)")
+    comp.set_defaults(func=cmd_compose)
     return ap
 
 

@@ -1,8 +1,8 @@
 """Paper Test one in containers: `docker compose` through scripts/compose-check.
 
-Select with `-m docker`. Needs a Docker engine (`docker info`), the wheelhouse
-(scripts/build-wheelhouse) and a base image (fleet-base:local from scripts/build-base-image,
-or FLEET_BASE=python:3.11-slim). Without them these tests skip, unless FLEET_REQUIRE_DOCKER=1,
+Select with `-m docker`. Needs a Docker engine (`docker info`); the images come from
+scripts/make-images (`make images`: debootstrap, the Compose v2 plugin, base image,
+wheelhouse, fleet-node:local; as root, with PyPI and the Debian mirror reachable). Without an engine these tests skip, unless FLEET_REQUIRE_DOCKER=1,
 which turns every skip into a failure (CI on a machine that must run them).
 Each test stays under about 5 minutes; the images are built once per module.
 """
@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -51,24 +52,68 @@ def _compose_installed() -> bool:
 
 @pytest.fixture(scope="module")
 def images() -> None:
-    """fleet-node:local built from this tree (offline), once for the module."""
+    """`make images`' script, once for the module: debootstrap, the Compose v2 plugin,
+    fleet-base:local, the wheelhouse, fleet-node:local (each skipped when current)."""
     if not _engine_answers():
         _skip_or_fail("no Docker engine answers (docker info)")
+    proc = subprocess.run([str(SCRIPTS / "make-images")], cwd=ROOT, capture_output=True, text=True, timeout=1500)
+    assert proc.returncode == 0, f"scripts/make-images failed:\n{proc.stdout}\n{proc.stderr[-4000:]}"
     if not _compose_installed():
         _skip_or_fail("neither `docker compose` nor docker-compose is installed")
-    # A fresh clone has neither the wheelhouse nor the local base image: make them (the
-    # package index and the Debian mirror are reachable; no container registry is needed).
-    if not (ROOT / "wheelhouse" / "requirements-node.txt").is_file():
-        made = subprocess.run([str(SCRIPTS / "build-wheelhouse")], cwd=ROOT, capture_output=True, text=True, timeout=900)
-        if made.returncode != 0:
-            _skip_or_fail(f"scripts/build-wheelhouse failed: {made.stderr[-500:]}")
-    base = os.environ.get("FLEET_BASE", "fleet-base:local")
-    if base == "fleet-base:local" and subprocess.run(["docker", "image", "inspect", base], capture_output=True).returncode != 0:
-        made = subprocess.run([str(SCRIPTS / "build-base-image")], cwd=ROOT, capture_output=True, text=True, timeout=900)
-        if made.returncode != 0:
-            _skip_or_fail(f"scripts/build-base-image failed: {made.stderr[-500:]}")
-    proc = subprocess.run([str(SCRIPTS / "build-images")], cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, f"build-images failed:\n{proc.stdout}\n{proc.stderr}"
+
+
+def test_make_images_is_idempotent(images: None) -> None:
+    """A second `make images` changes nothing: every step is current, in seconds."""
+    proc = subprocess.run([str(SCRIPTS / "make-images")], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for step in ("base-image", "wheelhouse", "images"):
+        assert re.search(rf"make-images: {step}: .*(current|using) .*in 0 s", proc.stderr), proc.stderr
+
+
+def compose_up(cmd: list[str], file: Path, run: str, timeout: float = 330) -> dict:
+    """`<cmd> -f FILE up` in the foreground (it returns when every node has exited), then
+    `down`; return the run's metrics.json (FILE's directory/runs/compose/RUN/)."""
+    project = f"fleettest{os.getpid()}{run[-6:]}".replace("-", "")
+    base = [*cmd, "-p", project, "-f", str(file)]
+    env = os.environ | {"FLEET_RUN": run}
+    try:
+        proc = subprocess.run([*base, "up", "--no-build"], cwd=file.parent, env=env, capture_output=True, text=True, timeout=timeout)
+        assert proc.returncode == 0, f"{' '.join(cmd)} up exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    finally:
+        subprocess.run([*base, "down", "--remove-orphans", "--timeout", "10"], cwd=file.parent, env=env, capture_output=True, timeout=120)
+    metrics = file.parent / "runs" / "compose" / run / "metrics.json"
+    assert metrics.is_file(), f"no {metrics}:\n{proc.stdout[-3000:]}"
+    return json.loads(metrics.read_text())
+
+
+def _assert_clean_run(m: dict, vessels: set[str]) -> None:
+    assert m["completed"] is True
+    assert m["collisions"] == []
+    assert set(m["vessels"]) == vessels
+    assert all(v["reached_goal"] for v in m["vessels"].values()), {k: v["reached_goal"] for k, v in m["vessels"].items()}
+    hosts = [n["host"] for n in m["nodes"]]
+    assert len(set(hosts)) == len(hosts) == len(vessels) + 2, hosts
+
+
+@pytest.mark.parametrize("cmd", [["docker", "compose"], ["docker-compose"]], ids=["compose-v2", "compose-v1"])
+def test_shipped_compose_file_runs_paper_test_one(images: None, cmd: list[str]) -> None:
+    """The README's path: `docker compose up` (and `docker-compose up`) on the shipped file."""
+    if cmd == ["docker-compose"] and shutil.which("docker-compose") is None:
+        _skip_or_fail("docker-compose (v1) is not installed")
+    m = compose_up(cmd, ROOT / "docker-compose.yml", f"t-{cmd[-1]}-{os.getpid()}")
+    _assert_clean_run(m, {"leader", "follower1", "follower2"})
+
+
+def test_generated_compose_file_runs_four_followers(images: None, tmp_path: Path) -> None:
+    """`fleet compose scenarios/four-followers.toml -o x.yml && docker compose -f x.yml up`."""
+    out = tmp_path / "x.yml"
+    made = subprocess.run(
+        [sys.executable, "-m", "fleet.tools.cli", "compose", str(ROOT / "scenarios" / "four-followers.toml"), "-o", str(out)],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )
+    assert made.returncode == 0, made.stderr
+    m = compose_up(["docker", "compose"], out, f"t-four-{os.getpid()}")
+    _assert_clean_run(m, {"leader", "follower1", "follower2", "follower3", "follower4"})
 
 
 def compose_check(*args: str, timeout: float = 330) -> tuple[str, dict]:

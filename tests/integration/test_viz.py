@@ -204,6 +204,9 @@ def test_python_m_fleet_viz_help() -> None:
 
 # --- the web viewer in headless Chromium ----------------------------------------------------
 
+# FLEET_REQUIRE_VIEWER=1 (CI, which installs chromium and Xvfb): a missing browser or display
+# fails the viewer tests below instead of skipping them.
+REQUIRE_VIEWER = os.environ.get("FLEET_REQUIRE_VIEWER") == "1"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 # Debian's /usr/bin/chromium is a shell wrapper; the binary itself keeps the pipe descriptors simple.
 CHROMIUM_BIN = "/usr/lib/chromium/chromium" if os.path.exists("/usr/lib/chromium/chromium") else CHROMIUM
@@ -310,9 +313,11 @@ def colour_share(png: Path, rgb: tuple[int, int, int], tol: int = 40) -> float:
 
 
 @pytest.mark.skipif(
-    CHROMIUM is None, reason="chromium is not installed: the web viewer screenshot needs it (apt-get install -y chromium)"
+    CHROMIUM is None and not REQUIRE_VIEWER,
+    reason="chromium is not installed: the web viewer screenshot needs it (apt-get install -y chromium)",
 )
 def test_web_viewer_draws_the_map_in_headless_chromium(tmp_path: Path) -> None:
+    assert CHROMIUM, "FLEET_REQUIRE_VIEWER=1 but chromium is not installed (apt-get install -y chromium)"
     sc = short("paper-test-1", 60.0)
     stop = threading.Event()
     grpc_port, web_port = viz.free_port(), viz.free_port()
@@ -353,11 +358,13 @@ XVFB = shutil.which("Xvfb")
 
 
 @pytest.mark.skipif(
-    XVFB is None, reason="Xvfb is not installed: the native viewer needs a display (apt-get install -y xvfb mesa-vulkan-drivers)"
+    XVFB is None and not REQUIRE_VIEWER,
+    reason="Xvfb is not installed: the native viewer needs a display (apt-get install -y xvfb mesa-vulkan-drivers)",
 )
 def test_spawn_starts_the_viewer_binary_and_keeps_its_pid(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]
 ) -> None:
+    assert XVFB, "FLEET_REQUIRE_VIEWER=1 but Xvfb is not installed (apt-get install -y xvfb mesa-vulkan-drivers)"
     display = next(
         n for n in range(90, 140) if not os.path.exists(f"/tmp/.X11-unix/X{n}") and not os.path.exists(f"/tmp/.X{n}-lock")
     )

@@ -1,0 +1,208 @@
+"""`fleet compose SCENARIO [-o FILE] [--viewer]`: a compose file that runs one scenario as one
+container per node (docs/deploy.md).
+
+One service per vessel of the scenario (`vessel-agent --id ID`), the Zenoh router, the
+simulator, the obstacle generator and, with `--viewer`, the Rerun web viewer under the
+profile `viz`. Every node is a client of the router (a star). The shipped
+docker-compose.yml is this module's output for scenarios/paper-test-1.toml with `--viewer`;
+tests/unit/test_compose_file.py checks that they agree.
+
+The file works with Compose v2 (`docker compose`) and v1.29 (`docker-compose`, Debian
+bookworm's): no `version:` key (v2 warns it is obsolete; v1 >= 1.27 reads the Compose
+Specification without it), and nothing v1-only.
+
+Paths in the file are relative to the file itself (compose resolves them from the file's
+directory): the scenario's directory is mounted read-only at /scenarios, and runs appear in
+runs/compose/<run>/ next to the file.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+from fleet.core.params import Scenario
+
+# The viewer node's command in the viz image (the viewer package's entry point).
+VIEWER_COMMAND = "python -m fleet.viewer --viewer web"
+ROOT = Path(__file__).resolve().parents[2]
+RESERVED = ("router", "world-sim", "obstacle-gen", "viz")
+
+
+def service_name(vessel_id: str) -> str:
+    """A compose service (and host) name for a vessel: lower case, [a-z0-9-]; a vessel named
+    like one of the other services gets a `vessel-` prefix."""
+    name = re.sub(r"[^a-z0-9-]+", "-", vessel_id.lower()).strip("-") or "vessel"
+    return f"vessel-{name}" if name in RESERVED else name
+
+
+def _rel(path: Path, start: Path) -> str:
+    rel = os.path.relpath(path.resolve(), start.resolve())
+    rel = rel.replace(os.sep, "/")
+    if rel == ".." or rel.startswith("../"):  # outside the file's directory: say where
+        return path.resolve().as_posix()
+    return rel if rel.startswith(".") else f"./{rel}"
+
+
+def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+    file_name, run = scenario_path.name, sc.run.name
+    vessels = ", ".join(v.id for v in sc.vessels)
+    out: list[str] = []
+    w = out.append
+    w(f"""# {run} ({file_name}) as one container per node, on a private network (docs/deploy.md).
+# Written by `fleet compose {_rel(scenario_path, out_dir).removeprefix('./')}{' --viewer' if viewer else ''}`: regenerate it rather than edit it.
+#
+#   make images                       # fleet-node:local etc., with no registry (scripts/make-images)
+#   docker compose up                 # or `docker-compose up` (Compose v1)
+#   docker compose down
+#
+# The run directory appears in {runs_dir}/<run>/ (metrics.json, timeseries.csv, ...).
+# Every node exits by itself when the run is over, so a plain `up` returns when it is done.
+# Do NOT add --abort-on-container-exit or --exit-code-from: an agent exits on the
+# simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
+# would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
+#
+# Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
+# (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one
+# container off (docker network disconnect) then takes down that container's link only.
+# Multicast scouting is off in the code (fleet/wire/zenoh_bus.py), so nothing leaves the network.
+#
+# Variables (environment or an .env file next to this one):
+#   {"FLEET_RUN=" + run:<34} run name: every key under fleet/<run>/, and the run dir
+#   {"FLEET_SCENARIO=" + file_name:<34} a file in {scen_dir} (mounted read-only); its vessels
+#                                      must be this file's: {vessels}
+#   FLEET_SIM_ARGS / FLEET_AGENT_ARGS  extra arguments, e.g. "--realtime 4" / "--realtime"
+#   FLEET_NETEM_LOSS / _DELAY / _JITTER / _METHOD   network faults on EVERY node container
+#                                      (scripts/container-entrypoint); for one container
+#                                      only, set them in a docker-compose.override.yml
+#   FLEET_NODE_IMAGE / FLEET_VIZ_IMAGE image names (default fleet-node:local, fleet-viz:local)
+#   FLEET_BASE=python:3.11-slim        base of `up --build` (with a registry; no wheelhouse needed)
+""")
+    if viewer:
+        w("""#   FLEET_VIZ_WEB_PORT=9090, FLEET_VIZ_GRPC_PORT=9876   host ports of the viewer (profile viz)
+#
+# Profile `viz` adds the Rerun web viewer (needs fleet-viz:local: VIEWER=1 make images). A
+# lockstep run is over in seconds, so watch a realtime one:
+#   FLEET_SIM_ARGS="--realtime 1" FLEET_AGENT_ARGS=--realtime docker compose --profile viz up
+# then open http://localhost:9090 (from another machine: docs/deploy.md). The viewer keeps
+# serving FLEET_VIZ_LINGER=120 s after the run.
+""")
+    return "".join(out)
+
+
+def _nodes(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+    file_name, run = scenario_path.name, sc.run.name
+    out: list[str] = []
+    w = out.append
+    w(f"""
+x-node: &node
+  image: ${{FLEET_NODE_IMAGE:-fleet-node:local}}
+  init: true                   # a real PID 1: SIGTERM reaches the node, zombies are reaped
+  cap_add: [NET_ADMIN]         # only for FLEET_NETEM_* (tc / iptables in the entrypoint)
+  networks: [fleet]
+  restart: "no"
+  stop_grace_period: 10s
+  environment: &node-env
+    FLEET_NETEM_LOSS: ${{FLEET_NETEM_LOSS:-}}
+    FLEET_NETEM_DELAY: ${{FLEET_NETEM_DELAY:-}}
+    FLEET_NETEM_JITTER: ${{FLEET_NETEM_JITTER:-}}
+    FLEET_NETEM_METHOD: ${{FLEET_NETEM_METHOD:-auto}}
+
+services:
+  router:
+    <<: *node
+    hostname: router
+    command: fleet router --listen tcp/0.0.0.0:7447 --until-done ${{FLEET_RUN:-{run}}}
+
+  world-sim:
+    <<: *node
+    build:
+      context: {context}
+      target: node
+      args:
+        BASE: ${{FLEET_BASE:-python:3.11-slim}}
+    hostname: world-sim
+    depends_on: [router]
+    command: >-
+      world-sim --scenario /scenarios/${{FLEET_SCENARIO:-{file_name}}}
+      --run ${{FLEET_RUN:-{run}}} --out /runs/${{FLEET_RUN:-{run}}}
+      --mode client --connect tcp/router:7447 ${{FLEET_SIM_ARGS:-}}
+    volumes:
+      - {scen_dir}:/scenarios:ro
+      - {runs_dir}:/runs
+
+  obstacle-gen:
+    <<: *node
+    hostname: obstacle-gen
+    depends_on: [world-sim]
+    command: obstacle-gen --run ${{FLEET_RUN:-{run}}} --mode client --connect tcp/router:7447
+""")
+    return "".join(out)
+
+
+def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+    run = sc.run.name
+    out: list[str] = []
+    w = out.append
+    w(f"""
+  viz:
+    <<: *node
+    image: ${{FLEET_VIZ_IMAGE:-fleet-viz:local}}
+    build:
+      context: {context}
+      target: viz
+      args:
+        BASE: ${{FLEET_BASE:-python:3.11-slim}}
+    profiles: [viz]
+    hostname: viz
+    depends_on: [world-sim]
+    command: >-
+      {VIEWER_COMMAND} --run ${{FLEET_RUN:-{run}}}
+      --session-mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
+      --linger ${{FLEET_VIZ_LINGER:-120}} ${{FLEET_VIZ_ARGS:-}}
+    networks: [fleet, viz-public]
+    ports:
+      - "${{FLEET_VIZ_WEB_PORT:-9090}}:9090"     # the Rerun web viewer (HTTP)
+      - "${{FLEET_VIZ_GRPC_PORT:-9876}}:9876"    # the gRPC stream the viewer in the browser reads
+""")
+    return "".join(out)
+
+
+def render(scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False) -> str:
+    """The compose file's text. scenario_path: the scenario file; out_dir: where the compose
+    file will be (the paths in it are relative to that directory)."""
+    scenario_path = Path(scenario_path)
+    out_dir = Path(out_dir)
+    scen_dir = _rel(scenario_path.parent, out_dir)
+    runs_dir = _rel(out_dir / "runs" / "compose", out_dir)
+    run = sc.run.name
+    services = [service_name(v.id) for v in sc.vessels]
+    if len(set(services)) != len(services):
+        raise ValueError(f"vessel ids {[v.id for v in sc.vessels]} give clashing service names {services}")
+    # The build context is this source tree (its Dockerfile) when there is one.
+    context = _rel(ROOT, out_dir) if (ROOT / "Dockerfile").is_file() else "."
+
+    args = (scenario_path, out_dir, sc, scen_dir, runs_dir, context, viewer)
+    out = [_header(*args), _nodes(*args)]
+    w = out.append
+    for v, name in zip(sc.vessels, services):
+        w(f"""
+  {name}:
+    <<: *node
+    hostname: {name}
+    depends_on: [world-sim]
+    command: >-
+      vessel-agent --id {v.id} --run ${{FLEET_RUN:-{run}}}
+      --mode client --connect tcp/router:7447 ${{FLEET_AGENT_ARGS:-}}
+""")
+    if viewer:
+        w(_viewer(*args))
+    w("""
+networks:
+  fleet:
+    internal: true             # private: no route out, nothing published
+""")
+    if viewer:
+        w("  viz-public: {}               # only the viz service, for its published ports\n")
+    return "".join(out)
