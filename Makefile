@@ -11,7 +11,10 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --disable-pip-version-check --upgrade pip
-	$(BIN)/pip install -q -e '.[test,report]' --config-settings editable_mode=compat
+	# setuptools' editable build prints a UserWarning banner about same-named folders
+	# shadowing the package (a flat layout always does: that is the point here); the
+	# license one is fixed in pyproject.toml. Only this install ignores UserWarnings.
+	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install -q -e '.[test,report]'
 	touch $(STAMP)
 
 run: install

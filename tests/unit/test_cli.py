@@ -66,3 +66,19 @@ def test_every_node_says_how_to_start_it_alone(program):
     proc = subprocess.run([str(BIN / program), "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
     assert "--connect" in proc.stdout and "another machine" in " ".join(proc.stdout.split())
+
+
+def test_progress_without_a_terminal_prints_each_10_percent_once():
+    import io
+
+    from fleet.tools.cli import Progress
+
+    stream = io.StringIO()
+    bar = Progress("run", stream)
+    for t in [0.5 * i for i in range(801)] + [400.0] * 70:  # the end repeats while nodes shut down
+        bar(t, 400.0)
+    bar.close()
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 11, lines  # 0 %, 10 %, ..., 100 %
+    assert len(set(lines)) == len(lines)
+    assert "\r" not in stream.getvalue()
