@@ -85,14 +85,10 @@ class Agent:
         self.announce()
 
     def warm_up(self) -> None:
-        """One throwaway decision, so that compiling the kernels is not timed as a decision."""
-        v = self.scenario.vessel(self.id)
-        state = np.zeros(9)
-        state[:3] = (v.start[0], v.start[1], v.heading)
-        snap = pilot.Snapshot(
-            t=0.0, state=state, obstacles=np.zeros((0, 5)), contacts={}, reports={}, role=v.role, leader_id=self.scenario.leader.id
-        )
-        pilot.step(self.pilot, snap, pilot.Memory())
+        """Throwaway decisions before the token goes up (`warm_up`); the cost is the `warmup_ms` counter."""
+        started = time.perf_counter()
+        warm_up(self.pilot, self.scenario, self.id)
+        self.counters["warmup_ms"] = round(1e3 * (time.perf_counter() - started))
 
     def run(self, idle_timeout: float = 120.0) -> None:
         """Serve ticks until the run is done, the simulator is gone, or a `kill` control."""
@@ -294,6 +290,30 @@ class Agent:
         name = f"vessel-agent:{self.id}"
         stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
         self.bus.publish(self.keys.stats, stats)
+
+
+def warm_up(pilot_: pilot.Pilot, scenario: Scenario, vessel_id: str) -> None:
+    """Throwaway decisions, so that no kernel compiles on the clock.
+
+    Every numba kernel a run can call is called here with the argument types the run
+    will use: the rollout (every decision), and the safety distances, which a decision
+    only computes when something is in range (`cost.safety` returns early with no
+    tracks). With one decision in open water the first obstacle in range compiled
+    `min_edge` mid-run: 0.87-3.3 s for that tick on a cold cache. So: once in open water,
+    once with a fixed obstacle and a moving one just ahead (seconds on a cold cache, about
+    0.3 s on a warm one; metrics.json reports it under node_counters, apart from the T column).
+    """
+    v = scenario.vessel(vessel_id)
+    state = np.zeros(9)
+    state[:3] = (v.start[0], v.start[1], v.heading)
+    ahead = np.array([np.cos(v.heading), np.sin(v.heading)])
+    fixed = (*(np.asarray(v.start[:2]) + 60.0 * ahead), 10.0, 0.0, 0.0)
+    moving = (*(np.asarray(v.start[:2]) + 90.0 * ahead), 5.0, -ahead[0], -ahead[1])
+    for obstacles in (np.zeros((0, 5)), np.array([fixed, moving], dtype=float)):
+        snap = pilot.Snapshot(
+            t=0.0, state=state, obstacles=obstacles, contacts={}, reports={}, role=v.role, leader_id=scenario.leader.id
+        )
+        pilot.step(pilot_, snap, pilot.Memory())
 
 
 def run(bus: Bus, scenario: Scenario, vessel_id: str, run_name: str, realtime: bool = False) -> None:

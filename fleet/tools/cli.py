@@ -1,4 +1,4 @@
-"""`fleet run | check | report | sweep | router`: what a user runs (docs/spec.md, "Commands")."""
+"""`fleet run | check | report | sweep | router | compose`: what a user runs (docs/spec.md, "Commands")."""
 
 from __future__ import annotations
 
@@ -27,25 +27,31 @@ class Progress:
 
     def __call__(self, t: float, total: float) -> None:
         now = time.monotonic()
-        # On a terminal, redraw ten times a second; in a log, a line every 10 %.
+        frac = min(1.0, max(0.0, t / total)) if total > 0 else 1.0
+        # On a terminal, redraw ten times a second (and once at the end); in a log, one line
+        # per new 10 % step and never the same step twice (the end is reported over and over
+        # while the nodes shut down).
         tty = self.stream.isatty()
-        if tty and now - self.last < 0.1 and t < total:
-            return
-        if not tty:
-            step = int(10 * min(1.0, t / total)) if total > 0 else 10
-            if step <= self.last_step and t < total:
+        if tty:
+            done = frac >= 1.0
+            if (now - self.last < 0.1 and not done) or (done and self.last_step == 10):
+                return
+            self.last_step = 10 if done else self.last_step
+        else:
+            step = int(10 * frac)
+            if step <= self.last_step:
                 return
             self.last_step = step
         self.last = now
-        frac = min(1.0, t / total) if total > 0 else 1.0
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        end = "" if tty else "\n"
-        self.stream.write(f"\r{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall{end}")
+        line = f"{self.label} [{bar}] {t:6.0f}/{total:.0f} s sim, {now - self.started:5.1f} s wall"
+        self.stream.write(f"\r{line}" if tty else f"{line}\n")
         self.stream.flush()
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        if self.stream.isatty() and self.last:  # end the redrawn line; a log's lines are ended
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 def _fmt(stats: dict | None, key: str, digits: int) -> str:
@@ -202,6 +208,24 @@ def add_limit_options(ap: argparse.ArgumentParser) -> None:
     )
 
 
+def cmd_compose(args: argparse.Namespace) -> int:
+    from fleet.tools import compose
+
+    sc = load_or_exit(args.scenario, [])
+    out = Path(args.output) if args.output and args.output != "-" else None
+    try:
+        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer)
+    except ValueError as exc:
+        print(f"fleet: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if out is None:
+        sys.stdout.write(text)
+    else:
+        out.write_text(text)
+        print(f"{out}: {len(sc.vessels)} vessel services; run it with docker compose -f {out} up", file=sys.stderr)
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fleet", description="Distributed FCS-MPC formation collision avoidance for USVs.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -244,6 +268,12 @@ def parser() -> argparse.ArgumentParser:
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone")
     router.set_defaults(func=cmd_router)
+
+    comp = sub.add_parser("compose", help="write a compose file that runs a scenario as one container per node")
+    comp.add_argument("scenario")
+    comp.add_argument("-o", "--output", metavar="FILE", help="where to write it (default: standard output)")
+    comp.add_argument("--viewer", action="store_true", help="add the Rerun web viewer service (profile viz)")
+    comp.set_defaults(func=cmd_compose)
     return ap
 
 
