@@ -92,14 +92,18 @@ def decide(
     interval: float,
     n_max: float | None = None,
     detour: bool = False,
+    reference: np.ndarray | None = None,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
     state: (9,); target: (2,) m; obstacles: (M, 5) detected circles with velocities;
-    peers: internal obstacles (followers only); n_max: the leader's thrust limit (eq. 20).
-    One rollout of the K candidates is scored by every term of `terms.Objective`.
+    peers: internal obstacles (followers only); n_max: the leader's thrust limit (eq. 20);
+    reference: (S+1, 2) a follower's slot at the rollout's times (f5), which also adds the
+    slower thrust levels to the control set. One rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
+    if reference is not None:
+        cmds = np.concatenate([cmds, control_set.slower(last_command[0], last_command[1], p, c, interval, c.speed_levels)])
     ramp_from = last_command[0] if c.steering == "ramp" else None
     traj = rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)  # (K, S+1, 9)
     times = np.linspace(0.0, c.horizon, traj.shape[1])
@@ -113,7 +117,7 @@ def decide(
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
 
     objective = terms.Objective.of(c, p)
-    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference)
     ctx = terms.measure(ctx, objective.sources)
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)

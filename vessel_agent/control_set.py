@@ -30,3 +30,24 @@ def candidates(
     grid[:, :, 0] = deltas[:, None]
     grid[:, :, 1] = speeds[None, :]
     return grid.reshape(-1, 2)
+
+
+def slower(delta: float, n: float, p: VesselModel, c: Controller, interval: float, levels: int) -> np.ndarray:
+    """Held thrust levels below one interval's reach, for a follower that must slow: (K', 2).
+
+    Not in the paper (eq. 5 keeps every command within one interval's rate of the last):
+    a command further down is still reached at the thruster's rate limit (the rollout and
+    the plant slew to it), so it stands for "ease off to this speed and hold". Levels give
+    steady speeds of 1/(levels+1) .. levels/(levels+1) of the top speed (u grows with n^2),
+    with the steering axis of eq. 5; only those below the grid are added.
+    """
+    if levels <= 0:
+        return np.zeros((0, 2))
+    floor = n - p.rpm_rate * interval
+    rpms = p.max_rpm * np.sqrt(np.arange(1, levels + 1) / (levels + 1.0))
+    rpms = rpms[rpms < floor - 1e-9]
+    deltas = axis(delta, p.delta_rate, interval, c.delta_step, -p.max_delta, p.max_delta)
+    grid = np.empty((len(deltas), len(rpms), 2))
+    grid[:, :, 0] = deltas[:, None]
+    grid[:, :, 1] = rpms[None, :]
+    return grid.reshape(-1, 2)

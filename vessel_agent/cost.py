@@ -56,6 +56,18 @@ def _min_edge_numpy(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray) -> 
     return edge.min(axis=(1, 2))
 
 
+def tracking(traj: np.ndarray, reference: np.ndarray, scale: float) -> np.ndarray:
+    """f5 = scale / (scale + mean distance from each rollout to the reference track), in (0, 1].
+
+    traj: (K, S+1, 9); reference: (S+1, 2) where the vessel should be at the rollout's
+    times (a follower's slot, moving with the leader's predicted track) -> (K,). Judged
+    along the whole rollout, not at its end, so that a loop that ends near the target
+    scores as badly as it tracks (docs/paper-notes.md, "Slot tracking").
+    """
+    gap = np.hypot(traj[:, 1:, X] - reference[None, 1:, 0], traj[:, 1:, Y] - reference[None, 1:, 1])
+    return scale / (scale + gap.mean(axis=1))
+
+
 def stability(cmds: np.ndarray, max_delta: float) -> np.ndarray:
     """f3 = delta_m - |delta| (eq. 8): (K, 2) -> (K,) rad."""
     return max_delta - np.abs(cmds[:, 0])

@@ -10,12 +10,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.core.formation import active_slots, desired_position, elect_leader, frame, slot_error, slot_position, transition
+from fleet.core.formation import (
+    active_slots,
+    desired_position,
+    elect_leader,
+    frame,
+    slot_error,
+    slot_position,
+    stagger,
+    transition,
+)
 from fleet.core.params import PD, Slot
 
 __all__ = [
     "PDState", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
-    "leader_rpm_limit", "pd_correction", "slot_error", "slot_position", "sub_target", "transition",
+    "leader_rpm_limit", "leader_wait_rpm", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
 ]
 
 
@@ -91,3 +100,16 @@ def leader_rpm_limit(follower_rpms: list[float], own_limit: float, margin: float
     if not follower_rpms:
         return own_limit
     return min(min(follower_rpms) + margin, own_limit)
+
+
+def leader_wait_rpm(lag: float, own_limit: float, tolerance: float, span: float, floor: float) -> float:
+    """The leader's thruster limit from its formation's lag (not in the paper): r/min.
+
+    lag: the largest distance, m, a follower counted is astern of its slot. Up to
+    `tolerance` the leader keeps its own limit; past it the leader's speed drops linearly to
+    `floor` of its own at `tolerance + span` (steady surge grows with n^2, so the limit is
+    own_limit sqrt(share)). Eq. 19-20 wait by thrust, which binds only below n_F0 + n_c and
+    feeds on itself once followers may slow down (docs/paper-notes.md, "Waiting by lag").
+    """
+    share = float(np.clip(1.0 - (lag - tolerance) / span, floor, 1.0))
+    return own_limit * float(np.sqrt(share))

@@ -64,6 +64,7 @@ class Memory:
     arrived: bool = False
     trail: tuple[tuple[float, float, float], ...] = ()  # the leader's reported (t, x, y), oldest first
     trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
+    progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
 
 
 @dataclass(frozen=True)
@@ -153,6 +154,40 @@ def leader_estimate(snap: Snapshot, c: Controller, interval: float) -> LeaderVie
     return None
 
 
+def leader_track(snap: Snapshot, c: Controller, interval: float, at: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The leader's predicted positions (S, 2) and courses (S,) at times `at` (S,) s from now,
+    from its report (or else its contact at constant velocity); None if it is unknown."""
+    report = snap.reports.get(snap.leader_id)
+    mode, times, track = peer_view(report, snap.contacts.get(snap.leader_id), snap.t, c, interval)
+    if times is None or track is None:
+        return None
+    pos = geometry.resample_track(times, track, at)
+    ahead = geometry.resample_track(times, track, at + interval)
+    step = ahead - pos
+    start = report.course if report is not None and mode != "contact" else float(np.arctan2(*(track[-1] - track[0])[::-1]))
+    courses = np.where(np.hypot(step[:, 0], step[:, 1]) > 0.05, np.arctan2(step[:, 1], step[:, 0]), start)
+    return pos, courses
+
+
+def slot_track(pilot: Pilot, snap: Snapshot, b: float, at: np.ndarray) -> np.ndarray | None:
+    """Where the follower's (deformed) slot will be at times `at` (S,) s from now: (S, 2),
+    formation changes included (eq. 13, 17-18, 21); None without a leader estimate.
+
+    The reference of the tracking term f5: the slot moves with the leader's predicted
+    track, so a follower on its slot at the leader's speed scores best, and a loop badly.
+    """
+    c = pilot.controller
+    lead = leader_track(snap, c, pilot.interval, at)
+    if lead is None or pilot.base_slot is None:
+        return None
+    out = np.empty((len(at), 2))
+    for k, (pos, course) in enumerate(zip(*lead, strict=True)):
+        before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t + at[k], c)
+        a, z = (formation.sub_target(pos, course, 0.0, s, c.horizon, b, np.zeros(2), c.deform_spacing) for s in (before, after))
+        out[k] = formation.transition(a, z, snap.t + at[k], t1, t2, formation.stagger(course, after, c))
+    return out
+
+
 def detected(obstacles: np.ndarray, position: np.ndarray, c: Controller) -> np.ndarray:
     """The obstacles within the detection range d_a (edge distance): (M, 5) -> (M', 5)."""
     if len(obstacles) == 0:
@@ -205,7 +240,7 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
     est = leader_estimate(snap, c, pilot.interval)
     if est is None or pilot.base_slot is None:
         return own.copy(), 1.0, memory.pd, False
-    before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t)
+    before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t, c)
 
     def place(slot: Slot, b: float, corr: np.ndarray) -> np.ndarray:
         return formation.sub_target(est.ahead, est.ahead_course, 0.0, slot, c.horizon, b, corr, c.deform_spacing)
@@ -216,16 +251,18 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
         snap.t,
         t1,
         t2,
+        formation.stagger(est.course, after, c),
     )
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
     if est.arrived:
         return desired, here, memory.pd, True
-    nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2)
+    ahead_stagger = formation.stagger(est.ahead_course, after, c)
+    nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, ahead_stagger)
     b = min(here, formation.hazard(float(geometry.clearance(nominal, circles)[0]), c.safety_range))
     error = formation.slot_error(own, desired, est.course)
     corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
-    target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2)
+    target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, ahead_stagger)
     fixed = circles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else circles
     if c.follow_trail and len(memory.trail) >= 2 and blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
         # The sub-target is behind land from here: restricted water, where the paper's
@@ -234,6 +271,47 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
         # (at least a cruising 6 m/s ahead, so that a stopped leader still draws it on)
         target = along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0))
     return target, b, pd_memory, False
+
+
+def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool) -> np.ndarray | None:
+    """The track f5 holds a follower to at the rollout's times: (S+1, 2), or None.
+
+    Its slot's predicted track in open and restricted water alike; the end slot, held still,
+    once the leader has arrived; None (the paper's objective) with `formation = "paper"`,
+    without a leader estimate, or when the sub-target is the leader's wake (behind land).
+    """
+    c = pilot.controller
+    if c.formation != "track":
+        return None
+    steps = max(1, int(round(c.horizon / c.prediction_step)))
+    at = np.linspace(0.0, c.horizon, steps + 1)
+    if at_end:
+        return np.repeat(np.asarray(target, dtype=float)[None, :], len(at), axis=0)
+    track = slot_track(pilot, snap, b, at)
+    if track is None:
+        return None
+    fixed = obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0), :3] if len(obstacles) else obstacles
+    if c.follow_trail and len(memory.trail) >= 2 and blocked(snap.state[:2], track[-1], fixed, pilot.vessel.model.length / 2.0):
+        return None
+    return track
+
+
+def follower_lags(pilot: Pilot, snap: Snapshot) -> list[tuple[str, float, float]]:
+    """(id, thruster speed, distance astern of its slot) of every follower heard from within
+    `report_timeout` and not yet arrived, in the leader's present frame."""
+    c = pilot.controller
+    here, heading = snap.state[:2], course_of(snap.state)
+    out = []
+    for report in snap.reports.values():
+        if report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
+            continue
+        follower = next((v for v in pilot.fleet if v.id == report.sender), None)
+        if follower is None or follower.slot is None:
+            continue
+        desired = formation.desired_position(report.sender, follower.slot, pilot.tasks, snap.t, here, heading, c)
+        behind = -formation.slot_error(np.array([report.x, report.y]), desired, heading)[0]
+        out.append((report.sender, float(report.n), float(behind)))
+    return sorted(out)
 
 
 def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
@@ -246,20 +324,28 @@ def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
     because it can afford to be; only those more than `lag_tolerance` astern of their
     slot, heard from within `report_timeout`, hold the leader back.
     """
+    return [n for _, n, behind in follower_lags(pilot, snap) if behind > pilot.controller.lag_tolerance]
+
+
+def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float) -> tuple[float, Memory]:
+    """The leader's thruster limit from its followers' lag, and its memory of their progress.
+
+    A follower counts while its lag shrinks: one whose least lag has not improved for
+    `wait_timeout` (wedged, or gone another way) stops holding the leader back until it
+    is within `lag_tolerance` again.
+    """
     c = pilot.controller
-    here, heading = snap.state[:2], course_of(snap.state)
-    speeds = []
-    for report in snap.reports.values():
-        if report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
-            continue
-        follower = next((v for v in pilot.fleet if v.id == report.sender), None)
-        if follower is None or follower.slot is None:
-            continue
-        desired = formation.desired_position(report.sender, follower.slot, pilot.tasks, snap.t, here, heading)
-        behind = -formation.slot_error(np.array([report.x, report.y]), desired, heading)[0]
-        if behind > c.lag_tolerance:
-            speeds.append(report.n)
-    return speeds
+    known = {fid: (least, since) for fid, least, since in memory.progress}
+    progress, counted = [], [0.0]
+    for fid, _, behind in follower_lags(pilot, snap):
+        least, since = known.get(fid, (behind, snap.t))
+        if behind <= c.lag_tolerance or behind < least - 1.0:
+            least, since = behind, snap.t
+        progress.append((fid, least, since))
+        if snap.t - since <= c.wait_timeout:
+            counted.append(behind)
+    limit = formation.leader_wait_rpm(max(counted), own_limit, c.lag_tolerance, c.wait_span, c.wait_floor)
+    return limit, replace(memory, progress=tuple(progress))
 
 
 def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
@@ -271,17 +357,21 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     modes: dict[str, str] = {}
     rpm_limit = p.max_rpm
     pd_memory = memory.pd
+    reference = None
     if snap.role == "leader":
         goal = v.goal if v.goal is not None else pilot.fleet_goal
         target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
         b = 1.0
         at_end = True
-        followers = lagging_followers(pilot, snap)
         own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
-        rpm_limit = formation.leader_rpm_limit(followers, own_limit, c.rpm_margin)
+        if c.formation == "track":
+            rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit)
+        else:
+            rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
     else:
         memory = remember_trail(memory, snap)
         target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
+        reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
     for pid in sorted(set(snap.reports) | set(snap.contacts)):
         mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
         modes[pid] = mode
@@ -309,7 +399,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         # Followers steer for sub-targets that move with the leader (and for its wake when
         # those are behind land); only whoever leads aims past circles that block its goal.
         detour = c.detour and snap.role == "leader"
-        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour)
+        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference)
     out = Output(
         command=decision.command,
         plan=decision.plan,

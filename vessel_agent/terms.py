@@ -36,7 +36,8 @@ class Context:
     times: (S+1,) s from the decision instant; obstacles: (S+1, M, 2) the detected
     obstacles' centres at those times, obstacle_radii: (M,) m; peers: (S+1, P, 2) the
     peers' predicted centres, peer_radii: (P,) m (hull plus `peer_margin`); aim: (2,) m the
-    point f1 steers for; own_radius: m; clearance: each source's distance (K,) m by the
+    point f1 steers for; own_radius: m; reference: (S+1, 2) m where a follower's slot will
+    be at those times, or None (the leader; the paper's formulation); clearance: each source's distance (K,) m by the
     source's name, filled in by `measure`.
     """
 
@@ -49,6 +50,7 @@ class Context:
     peer_radii: np.ndarray
     aim: np.ndarray
     own_radius: float
+    reference: np.ndarray | None = None
     clearance: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
@@ -160,6 +162,20 @@ class Rapidity:
 
 
 @dataclass(frozen=True)
+class Tracking:
+    """f5 (not in the paper): how close each rollout stays to the slot's predicted track,
+    scale / (scale + mean distance): Context -> (K,), zero without a reference."""
+
+    name: ClassVar[str] = "tracking"
+    scale: float
+
+    def score(self, ctx: Context) -> np.ndarray:
+        if ctx.reference is None:
+            return np.zeros(ctx.rollouts.shape[0])
+        return cost.tracking(ctx.rollouts, ctx.reference, self.scale)
+
+
+@dataclass(frozen=True)
 class Pruning:
     """Eq. 9: a candidate is kept if its stop distance fits in its true clearance, the least
     distance of every source (a peer at its full distance, unscaled): Context -> (K,) bool."""
@@ -175,7 +191,7 @@ class Pruning:
 
 @dataclass(frozen=True)
 class Objective:
-    """Everything one decision is scored with: the sources, the four terms, the pruning."""
+    """Everything one decision is scored with: the sources, the terms, the pruning."""
 
     sources: tuple[Source, ...]
     terms: tuple[Term, ...]
@@ -186,7 +202,7 @@ class Objective:
     def of(cls, c: Controller, p: VesselModel) -> Objective:
         """The paper's objective with this project's readings, from the controller and the hull."""
         sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
-        terms = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity())
+        terms = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
         return cls(sources, terms, Pruning(p, sources), c.weights)
 
 

@@ -71,7 +71,7 @@ class World:
         if v.slot is None or vessel == self.leader_id:
             return None
         lead = self.states[self.index(self.leader_id)]
-        return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], course(lead))
+        return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], course(lead), self.scenario.controller)
 
     def record(self, obstacles: np.ndarray, targets: dict[str, tuple[float, float]]) -> None:
         """Append this tick's rows (t then vessel order; columns as `fleet.core.metrics.COLUMNS`)

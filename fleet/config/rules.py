@@ -119,6 +119,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "safety": number(NON_NEGATIVE),
         "stability": number(NON_NEGATIVE),
         "rapidity": number(NON_NEGATIVE),
+        "tracking": number(NON_NEGATIVE),
     },
     Controller: {
         "horizon": number(POSITIVE),
@@ -141,6 +142,14 @@ RULES: dict[type, dict[str, Rule]] = {
         "peer_range": number(POSITIVE),
         "report_timeout": number(POSITIVE),
         "command_timeout": number(POSITIVE),
+        "formation": choice("track", "paper"),
+        "tracking_scale": number(POSITIVE),
+        "speed_levels": integer("an integer >= 0", lambda x: x >= 0),
+        "wait_span": number(POSITIVE),
+        "wait_floor": number(_in(0, 1, "(]")),
+        "wait_timeout": number(POSITIVE),
+        "change_rate": number(POSITIVE),
+        "change_stagger": number(NON_NEGATIVE),
     },
     Run: {
         "name": NAME,

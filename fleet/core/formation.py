@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleet.core.params import Slot, Task
+from fleet.core.params import Controller, Slot, Task
 
 
 def frame(course: float) -> tuple[np.ndarray, np.ndarray]:
@@ -40,36 +40,74 @@ def slot_error(follower: np.ndarray, desired: np.ndarray, course: float) -> np.n
     return np.array([gap @ i, gap @ j])
 
 
-def transition(start: np.ndarray, end: np.ndarray, t: float, t1: float, t2: float) -> np.ndarray:
-    """Linear move from one sub-target to another over [t1, t2] (eq. 21)."""
+def transition(start: np.ndarray, end: np.ndarray, t: float, t1: float, t2: float, stagger: np.ndarray | None = None) -> np.ndarray:
+    """Move from one sub-target to another over [t1, t2] (eq. 21): linear, plus
+    `stagger` (2,) m times sin(pi f) so that two slots that exchange pass apart."""
     if t2 <= t1:
         return end if t >= t1 else start
     f = float(np.clip((t - t1) / (t2 - t1), 0.0, 1.0))
-    return start + (end - start) * f
+    bulge = stagger * np.sin(np.pi * f) if stagger is not None else 0.0
+    return start + (end - start) * f + bulge
 
 
-def active_slots(vessel_id: str, base: Slot, tasks: tuple[Task, ...], t: float) -> tuple[Slot, Slot, float, float]:
+def change_window(before: Slot, after: Slot, at: float, duration: float, c: Controller | None) -> float:
+    """The end t2 of a slot change from `at` (eq. 21), s.
+
+    The paper's t2 = at + duration (`c` None, or `formation = "paper"`). Otherwise stretched
+    to what the slot's move needs at `change_rate` m/s along and across the leader's track:
+    an exchange of the slots at +-55 deg, 120 m moves each follower 197 m sideways, and a
+    follower's sideways margin over a leader at 9.5 m/s is sqrt(11.1^2 - 9.5^2) = 5.7 m/s,
+    so the 20 s of Test two cannot be done (docs/paper-notes.md, "Feasible slot changes").
+    """
+    if c is None or c.formation == "paper":
+        return at + duration
+    along = abs(before.distance * np.cos(before.angle) - after.distance * np.cos(after.angle))
+    across = abs(before.distance * np.sin(before.angle) - after.distance * np.sin(after.angle))
+    return at + max(duration, float(np.hypot(along, across)) / c.change_rate)
+
+
+def stagger(course: float, after: Slot, c: Controller | None) -> np.ndarray | None:
+    """How far astern the moving slot bulges mid-change (2,) m: `change_stagger` per priority
+    rank past the first, so that slots that exchange pass at different distances astern
+    instead of meeting in the middle. None for the paper's eq. 21."""
+    if c is None or c.formation == "paper":
+        return None
+    i, _ = frame(course)
+    return -i * c.change_stagger * (after.priority - 1)
+
+
+def active_slots(vessel_id: str, base: Slot, tasks: tuple[Task, ...], t: float, c: Controller | None = None) -> tuple[Slot, Slot, float, float]:
     """The slot before and after the formation change at time t, and its window [t1, t2].
 
     Tasks apply in time order; outside a change both slots are the same and t1 = t2 = t.
+    With a controller `c` in "track" form, a window is stretched (`change_window`), up to
+    the next change of the same vessel.
     """
     current = base
-    for task in sorted(tasks, key=lambda k: k.at):
-        if vessel_id not in task.slots or t < task.at:
-            continue
+    mine = [k for k in sorted(tasks, key=lambda k: k.at) if vessel_id in k.slots]
+    for n, task in enumerate(mine):
+        if t < task.at:
+            break
         nxt = task.slots[vessel_id]
-        if t < task.at + task.duration:
-            return current, nxt, task.at, task.at + task.duration
+        end = change_window(current, nxt, task.at, task.duration, c)
+        if n + 1 < len(mine):
+            end = min(end, mine[n + 1].at)
+        if t < end:
+            return current, nxt, task.at, end
         current = nxt
     return current, current, t, t
 
 
 def desired_position(
-    vessel_id: str, base: Slot, tasks: tuple[Task, ...], t: float, leader: np.ndarray, course: float
+    vessel_id: str, base: Slot, tasks: tuple[Task, ...], t: float, leader: np.ndarray, course: float, c: Controller | None = None
 ) -> np.ndarray:
-    """Where the follower should be at time t, with any change under way (eq. 13, 21): (2,)."""
-    before, after, t1, t2 = active_slots(vessel_id, base, tasks, t)
-    return transition(slot_position(leader, course, before), slot_position(leader, course, after), t, t1, t2)
+    """Where the follower should be at time t, with any change under way (eq. 13, 21): (2,).
+
+    `c`: the scenario's controller, whose "track" form stretches and staggers changes; None
+    for the paper's eq. 21."""
+    before, after, t1, t2 = active_slots(vessel_id, base, tasks, t, c)
+    start, end = slot_position(leader, course, before), slot_position(leader, course, after)
+    return transition(start, end, t, t1, t2, stagger(course, after, c))
 
 
 def elect_leader(vessels: tuple, alive: tuple[str, ...] | set[str]) -> str | None:

@@ -54,6 +54,7 @@ class Weights:
     safety: float = 2.0  # f2, clearance from obstacles and peers
     stability: float = 0.3  # f3, small rudder
     rapidity: float = 2.0  # f4, keep speed
+    tracking: float = 3.0  # f5 (not in the paper): a follower stays on its slot's predicted track
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,16 @@ class Controller:
     peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)
     report_timeout: float = 5.0  # s: a peer report older than this is stale
     command_timeout: float = 3.0  # s: the plant winds the thruster down after this
+    # "track": followers score their slot's predicted track (f5) and may slow down; "paper":
+    # the paper's end-point attainability only, held thrust within one interval's rate
+    formation: str = "track"
+    tracking_scale: float = 30.0  # m: f5 = scale / (scale + mean distance to the slot's track)
+    speed_levels: int = 3  # extra held thrust levels below the grid for followers ("track")
+    wait_span: float = 200.0  # m of lag past lag_tolerance at which the leader is slowest ("track")
+    wait_floor: float = 0.5  # the least share of its own speed the leader slows to ("track")
+    change_rate: float = 3.0  # m/s a slot may move during a formation change ("track")
+    change_stagger: float = 40.0  # m astern per priority rank a changing slot bulges ("track")
+    wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
 
 
 @dataclass(frozen=True)

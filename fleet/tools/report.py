@@ -282,7 +282,7 @@ def end_areas(run: Run) -> dict[str, np.ndarray]:
     crs = heading if math.hypot(u, v) < 0.1 else heading + math.atan2(v, u)  # fleet.core.model.course
     for f in sc.vessels:
         if f.slot is not None and f.id != lead.id:
-            out[f.id] = formation.desired_position(f.id, f.slot, sc.tasks, reached, pos, crs)
+            out[f.id] = formation.desired_position(f.id, f.slot, sc.tasks, reached, pos, crs, sc.controller)
     return out
 
 

@@ -738,7 +738,7 @@ class Visualiser:
                 self.infer_obstacle_collisions(t, vid, pos, circles, ob.ids, v.model.length)  # type: ignore[union-attr]
             desired = None
             if v.slot is not None and lead is not None and vid != self.leader:
-                desired = formation.desired_position(vid, v.slot, self.scenario.tasks, t, np.asarray(lead.x[:2]), course(lead.x))
+                desired = formation.desired_position(vid, v.slot, self.scenario.tasks, t, np.asarray(lead.x[:2]), course(lead.x), self.scenario.controller)
                 self.scalar(f"series/E/{entity_name(vid)}", t, float(np.hypot(*(pos - desired))))
                 rec.log(f"map/world/vessels/{entity_name(vid)}/slot", rr.Points2D.from_fields(positions=desired[None, :]))
             end = (

@@ -60,3 +60,40 @@ def test_another_seed_gives_another_field(run_scenario):
     b, b_dir = run_scenario("paper-test-1", "run.seed=8")
     assert (a_dir / "timeseries.csv").read_bytes() != (b_dir / "timeseries.csv").read_bytes()
     assert_safe_and_arrived(b)
+
+
+def one_way_turn(run_dir, vessel: str) -> float:
+    """The largest net turn one way of a vessel's heading over a run, deg (>= 360: a loop)."""
+    import csv
+
+    import numpy as np
+
+    with open(run_dir / "timeseries.csv") as f:
+        psi = [float(r["psi_deg"]) for r in csv.DictReader(f) if r["vessel"] == vessel]
+    unwrapped = np.degrees(np.unwrap(np.radians(psi)))
+    return float(unwrapped.max() - unwrapped.min())
+
+
+@pytest.mark.parametrize(("name", "bound"), [("paper-test-2", 25.0), ("head-on", 30.0), ("wide-slots", 10.0)])
+def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bound):
+    # issue 10: before slot tracking, Test two's follower 2 had E_open 136 m, wide-slots'
+    # follower 1 65 m (measured 21.1, 4.3 m after; bounds leave room for other seeds' noise)
+    result, _ = run_scenario(name)
+    for vid, v in result["vessels"].items():
+        if v["role"] == "follower" and v.get("E_open"):
+            assert v["E_open"]["mean"] < bound, f"{vid}: open-water formation error {v['E_open']['mean']} m"
+
+
+@pytest.mark.parametrize("name", ["paper-test-1", "paper-test-2", "paper-test-3", "head-on", "wide-slots"])
+def test_followers_do_not_loop(run_scenario, name):
+    # issue 10: followers turned full circles (483 deg in Test two, 784 deg in Test three)
+    result, run_dir = run_scenario(name)
+    for vid, v in result["vessels"].items():
+        if v["role"] == "follower":
+            assert one_way_turn(run_dir, vid) < 360.0, f"{vid} turned a full circle"
+
+
+def test_test_three_followers_take_the_leaders_gap(run_scenario):
+    # issue 10: follower 1 missed the gap and arrived at 379 s (paper 261 s); measured 225 s
+    result, _ = run_scenario("paper-test-3")
+    assert max(v["time_to_goal"] for v in result["vessels"].values()) <= 290.0

@@ -19,6 +19,7 @@ from vessel_agent import pilot
 
 P = VesselModel()
 C = Controller()
+PAPER = Controller(formation="paper")  # eq. 19-20's wait by thrust, eq. 21 as written
 GOAL = (1000.0, 0.0)
 
 
@@ -44,10 +45,10 @@ def report(
     )
 
 
-def leader_pilot(max_rpm: float | None = None, followers: tuple[Vessel, ...] = ()) -> pilot.Pilot:
+def leader_pilot(max_rpm: float | None = None, followers: tuple[Vessel, ...] = (), c: Controller = C) -> pilot.Pilot:
     lead = vessel("L", "leader", max_rpm=max_rpm)
     limit = max_rpm if max_rpm is not None else P.max_rpm
-    return pilot.Pilot(lead, C, 1.0, fleet_goal=GOAL, fleet=(lead, *followers), leader_rpm=limit)
+    return pilot.Pilot(lead, c, 1.0, fleet_goal=GOAL, fleet=(lead, *followers), leader_rpm=limit)
 
 
 def snap(t: float, state: np.ndarray, role: str, reports=(), obstacles=None, live=()) -> pilot.Snapshot:
@@ -93,7 +94,7 @@ def test_leader_waits_for_a_lagging_follower_eq_19_20():
         report("F3", 4.0, "follower", -100.0, 0.0, n=500.0),
         report("F4", 9.0, "follower", -20.0, -50.0, n=2800.0),
     )
-    p = leader_pilot(followers=(f1, f2, f3, f4))
+    p = leader_pilot(followers=(f1, f2, f3, f4), c=PAPER)
     s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", reports, live=("L", "F1", "F2", "F3", "F4"))
     assert pilot.lagging_followers(p, s) == [2000.0, 2800.0]
     out, _ = pilot.step(p, s, pilot.Memory())
@@ -106,9 +107,25 @@ def test_leader_waits_for_a_lagging_follower_eq_19_20():
 def test_leader_limit_is_its_own_when_that_is_lower():
     # min(2000 + 500, 2200) = 2200
     f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
-    p = leader_pilot(max_rpm=2200.0, followers=(f1,))
+    p = leader_pilot(max_rpm=2200.0, followers=(f1,), c=PAPER)
     s = snap(10.0, cruising(0.0, 0.0, 2000.0), "leader", (report("F1", 9.0, "follower", -80.0, 0.0, n=2000.0),), live=("L", "F1"))
     assert pilot.step(p, s, pilot.Memory())[0].rpm_limit == 2200.0
+
+
+def test_leader_waits_by_lag_and_stops_waiting_for_a_follower_that_makes_no_progress():
+    # F1 slot (50 m, 0 deg): desired (-50, 0); reported at (-165, 0): 115 m astern. Past
+    # lag_tolerance 15 m by 100 m of wait_span 200 m: speed share 1 - 100/200 = 0.5, so the
+    # limit is 4000 sqrt(0.5) = 2828.4 r/min (steady surge grows with n^2).
+    f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
+    p = leader_pilot(followers=(f1,))
+    lagging = (report("F1", 9.0, "follower", -165.0, 0.0, n=4000.0),)
+    out, memory = pilot.step(p, snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, live=("L", "F1")), pilot.Memory())
+    assert out.rpm_limit == pytest.approx(4000.0 * math.sqrt(0.5))
+    assert memory.progress == (("F1", 115.0, 10.0),)
+    # 61 s later it is still 115 m astern: more than wait_timeout = 60 s without progress
+    later = (report("F1", 70.0, "follower", -165.0, 0.0, n=4000.0),)
+    out, _ = pilot.step(p, snap(71.0, cruising(0.0, 0.0, 3000.0), "leader", later, live=("L", "F1")), memory)
+    assert out.rpm_limit == 4000.0
 
 
 def follower_pilot(slot: Slot) -> pilot.Pilot:

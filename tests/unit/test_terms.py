@@ -123,13 +123,14 @@ SCORES = {
     "safety": np.array([50.0, 150.0]),
     "stability": np.array([0.5, 0.5]),
     "rapidity": np.array([9.0, 9.0]),
+    "tracking": np.array([0.0, 0.0]),  # no reference (the leader): contributes nothing
 }
 
 
 def test_combine_weighs_each_term_by_its_name():
     keep = np.array([True, True])
     # A: 1 * 3/4 + 2 * 50/200 + 0.3 * 1/2 + 2 * 1/2 = 2.4 ; B: 1 * 1/4 + 2 * 3/4 + 0.15 + 1 = 2.9
-    assert_allclose(terms.combine(SCORES, Weights(1.0, 2.0, 0.3, 2.0), keep), [2.4, 2.9])
+    assert_allclose(terms.combine(SCORES, Weights(1.0, 2.0, 0.3, 2.0, 3.0), keep), [2.4, 2.9])
     # swap the first two weights by name: A: 2 * 3/4 + 1 * 1/4 + 1.15 = 2.9 ; B: 2 * 1/4 + 3/4 + 1.15 = 2.4
     swapped = Weights(attainability=2.0, safety=1.0, stability=0.3, rapidity=2.0)
     assert_allclose(terms.combine(SCORES, swapped, keep), [2.9, 2.4])
@@ -148,7 +149,7 @@ def test_combine_refuses_a_term_without_a_weight():
 
 def test_the_objective_has_every_weighted_term_once():
     objective = terms.Objective.of(Controller(), P)
-    assert tuple(t.name for t in objective.terms) == terms.NAMES == ("attainability", "safety", "stability", "rapidity")
+    assert tuple(t.name for t in objective.terms) == terms.NAMES == ("attainability", "safety", "stability", "rapidity", "tracking")
     assert tuple(s.name for s in objective.sources) == ("obstacles", "peers")
 
 

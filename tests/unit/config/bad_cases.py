@@ -265,7 +265,7 @@ BAD: list[Case] = [
     ),
     (
         "all weights zero",
-        BASE + "[controller.weights]\nattainability = 0\nsafety = 0\nstability = 0\nrapidity = 0\n",
+        BASE + "[controller.weights]\nattainability = 0\nsafety = 0\nstability = 0\nrapidity = 0\ntracking = 0\n",
         "controller.weights",
         {},
     ),

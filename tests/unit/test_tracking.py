@@ -1,0 +1,54 @@
+"""Slot tracking, slower thrust levels, the leader's wait by lag, feasible slot changes (issue 10)."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from fleet.core import formation as core
+from fleet.core.params import Controller, Slot, Task, VesselModel
+from vessel_agent import control_set, cost, formation
+
+P = VesselModel()
+
+
+def test_tracking_is_scale_over_scale_plus_mean_distance():
+    # two rollouts of 3 points; the reference runs along y = 0. Candidate A sits 10 m off
+    # (mean 10 m: 30 / (30 + 10) = 0.75), B 30 m off (30 / 60 = 0.5); index 0 is not counted.
+    traj = np.zeros((2, 3, 9))
+    traj[:, :, 0] = [0.0, 5.0, 10.0]
+    traj[0, 1:, 1], traj[1, 1:, 1] = 10.0, 30.0
+    ref = np.array([[0.0, 0.0], [5.0, 0.0], [10.0, 0.0]])
+    assert_allclose(cost.tracking(traj, ref, 30.0), [0.75, 0.5])
+
+
+def test_slower_levels_give_a_quarter_half_and_three_quarters_of_top_speed():
+    # from 4000 r/min the grid reaches 3600; levels 4000 sqrt(k/4): 2000, 2828.4, 3464.1
+    cmds = control_set.slower(0.0, 4000.0, P, Controller(), 1.0, 3)
+    assert_allclose(np.unique(cmds[:, 1]), [2000.0, 4000.0 * math.sqrt(0.5), 4000.0 * math.sqrt(0.75)])
+    assert len(cmds) == 11 * 3  # the steering axis of eq. 5 for each level
+    # from 2500 the grid reaches 2100: only 2000 lies below it
+    assert_allclose(np.unique(control_set.slower(0.0, 2500.0, P, Controller(), 1.0, 3)[:, 1]), [2000.0])
+
+
+def test_leader_wait_is_linear_in_speed_share_down_to_its_floor():
+    assert formation.leader_wait_rpm(10.0, 3700.0, 15.0, 200.0, 0.5) == 3700.0
+    # 115 m: share 1 - 100/200 = 0.5
+    assert formation.leader_wait_rpm(115.0, 3700.0, 15.0, 200.0, 0.5) == pytest.approx(3700.0 * math.sqrt(0.5))
+    assert formation.leader_wait_rpm(900.0, 3700.0, 15.0, 200.0, 0.5) == pytest.approx(3700.0 * math.sqrt(0.5))
+
+
+def test_an_exchange_is_stretched_to_the_change_rate_and_staggered():
+    # +-55 deg at 120 m: 2 * 120 sin 55 = 196.6 m sideways, at 3 m/s 65.5 s > 20 s
+    a, b = Slot(120.0, math.radians(55.0), 1), Slot(120.0, math.radians(-55.0), 2)
+    c = Controller()
+    assert core.change_window(a, b, 120.0, 20.0, c) == pytest.approx(120.0 + 240.0 * math.sin(math.radians(55.0)) / 3.0)
+    assert core.change_window(a, b, 120.0, 20.0, Controller(formation="paper")) == 140.0
+    tasks = (Task(120.0, 20.0, {"F1": b, "F2": a}),)
+    t2 = core.change_window(a, b, 120.0, 20.0, c)
+    mid = 120.0 + (t2 - 120.0) / 2.0
+    one = core.desired_position("F1", a, tasks, mid, np.zeros(2), 0.0, c)
+    two = core.desired_position("F2", b, tasks, mid, np.zeros(2), 0.0, c)
+    # mid-change both are on the leader's track; the one taking priority 2 is 40 m further astern
+    assert_allclose(two - one, [40.0, 0.0], atol=1e-9)
