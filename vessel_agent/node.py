@@ -36,6 +36,8 @@ from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
 SIM_GRACE = 60.0  # s without the simulator's token before an agent gives up (a cut link may heal)
+# who alone may send the clock and the obstacle reports (world_sim.sim_node.NAME, world_sim.obstacle_node.NAME)
+CONTROL: dict[type, str] = {messages.Tick: "world-sim", messages.Obstacles: "obstacle-gen"}
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,8 @@ class Agent:
                 return self.control(what)
             case _ if self.paused:
                 pass  # a paused process hears nothing
+            case messages.Tick() | messages.Obstacles() if item.sender != CONTROL[type(item)]:
+                self.counters[f"forged_{messages.KINDS[type(item)]}"] += 1  # the clock is the simulator's alone
             case messages.Tick(done=True):
                 return False
             case messages.Tick():

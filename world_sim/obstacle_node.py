@@ -13,6 +13,7 @@ from fleet.wire.inbox import Inbox, Liveliness
 from world_sim import obstacles
 
 NAME = "obstacle-gen"
+SIMULATOR = "world-sim"  # world_sim.sim_node.NAME: the only sender of the clock
 SIM_GRACE = 60.0  # s without the simulator's token before giving up (a cut link may heal)
 
 
@@ -24,7 +25,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     bus.subscribe(keys.clock, messages.Tick, inbox.put)
     bus.watch(keys.alive_any("world-sim"), inbox.watcher())
     bus.token(keys.alive("obstacle-gen", NAME))
-    sent = 0
+    sent = forged = 0
     sim_lost_at: float | None = None
     last_seen = time.monotonic()
     while True:
@@ -39,11 +40,13 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
         match item:
             case Liveliness(alive=up):
                 sim_lost_at = None if up else time.monotonic()
+            case messages.Tick() if item.sender != SIMULATOR:
+                forged += 1  # the clock is the simulator's alone
             case messages.Tick(done=True):
                 break
             case messages.Tick(k=k, t=t):
                 bus.publish(keys.obstacles, messages.Obstacles(sender=NAME, k=k, t=t, ids=field.ids, circles=field.at(t)))
                 sent += 1
-    counters = {"sent": sent, "rejected": sum(bus.rejected.values())}
+    counters = {"sent": sent, "forged_tick": forged, "rejected": sum(bus.rejected.values())}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
     bus.publish(keys.stats, stats)

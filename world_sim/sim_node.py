@@ -4,6 +4,12 @@ Per control tick k: publish the tick (with the agents it waits for) and every ve
 state; wait at the lockstep barrier (`world_sim.barrier`) for the obstacle report of tick
 k and the command of every live agent; record; integrate to tick k+1.
 With `realtime`, the tick's deadline is the wall clock instead of the barrier.
+
+Ground truth is the simulator's own: it builds the obstacle field from the scenario and seed
+and judges collisions, clearance and the indices against it (the generator's reports are what
+the agents sense; one that differs is an event). Commands pass `world_sim.admission` first.
+The run directory is streamed per tick; any abnormal end closes metrics.json with
+`completed: false` and a `reason` (`world_sim.rundir`).
 """
 
 from __future__ import annotations
@@ -21,7 +27,8 @@ from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.inbox import Inbox, Liveliness
-from world_sim import rundir
+from world_sim import obstacle_node, obstacles, rundir
+from world_sim.admission import Admission
 from world_sim.barrier import Barrier
 from world_sim.world import World
 
@@ -53,6 +60,11 @@ class Simulator:
         self.world = World(scenario)
         self.inbox = Inbox()
         self.barrier = Barrier(step_timeout)
+        self.field = obstacles.build(scenario)
+        self.admission = Admission(scenario, self.field, obstacle_node.NAME)
+        self.sent_ticks: set[tuple[int, bool]] = set()  # the clock's own ticks, heard back
+        self.lost: set[str] = set()  # agents whose token went during the run
+        self.writer: rundir.Writer | None = None
         self.obstacle_gen_alive = False
         self.stats: dict[str, messages.Stats] = {}
         self.timing: list[tuple[float, str, float]] = []
@@ -70,6 +82,7 @@ class Simulator:
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
         self.bus.subscribe(k.all_commands, messages.Command, put)
+        self.bus.subscribe(k.clock, messages.Tick, put)  # only to count forged ticks
         self.bus.subscribe(k.obstacles, messages.Obstacles, put)
         self.bus.subscribe(k.stats, messages.Stats, put)
         self.bus.subscribe(k.events, messages.Event, put)
@@ -88,13 +101,24 @@ class Simulator:
     def take(self, item: object) -> None:
         """File one inbox item (None: nothing came)."""
         match item:
-            case messages.Command() | messages.Obstacles():
-                self.barrier.take(item)
+            case messages.Command():
+                live = self.alive | self.barrier.rejoining
+                if self.admission.command(item, self.world.k, live, self.barrier.commands.get(item.sender)):
+                    self.barrier.take(item)
+            case messages.Obstacles():
+                if self.admission.obstacles(item, self.world.t if item.k == self.world.k else item.t):
+                    self.barrier.take(item)
+            case messages.Tick() if item.sender != NAME or (item.k, item.done) not in self.sent_ticks:
+                self.admission.rejected["tick_forged"] += 1
             case Liveliness(role="agent", name=vessel, alive=up) if vessel in self.agent_ids:
                 if up:
                     self.alive.add(vessel)
+                    if vessel in self.lost and not self.finished:
+                        self.lost.discard(vessel)
+                        self.world.events.append({"t": self.world.t, "kind": "agent_back", "vessel": vessel})
                 elif vessel in self.alive and not self.finished:
                     self.alive.discard(vessel)
+                    self.lost.add(vessel)
                     self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
                     log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
             case Liveliness(role="obstacle-gen", alive=up):
@@ -104,7 +128,7 @@ class Simulator:
             case messages.Links():
                 self.hears[item.vessel] = set(item.hears)
             case messages.Event() if item.sender != NAME:
-                self.world.events.append({"t": item.t, "kind": item.kind, **item.data})
+                self.admission.rejected["event_sender"] += 1  # only the simulator tells what happened
 
     def poll(self, timeout: float = 0.05) -> None:
         """Take the next inbox item, waiting up to `timeout` s for one."""
@@ -170,10 +194,30 @@ class Simulator:
             self.emit("leader_change", vessel=leader)
 
     def run(self, progress: Callable[[float, float], None] | None = None) -> dict:
-        """Run the scenario to its end; write the run directory; return metrics."""
-        self.start()
-        self.wait_for_nodes()
+        """Run the scenario to its end; write the run directory; return metrics.
+
+        On any exception (Ctrl-C, SIGTERM as `shell.Stop`, a lost generator) metrics.json is
+        closed with what the run has so far, `completed: false` and the reason, and it is raised on.
+        """
         started = time.monotonic()
+        if self.out_dir is not None:
+            self.writer = rundir.Writer(self.out_dir, self.scenario)
+        try:
+            self.start()
+            self.wait_for_nodes()
+            started = time.monotonic()
+            self.loop(started, progress)
+        except BaseException as exc:
+            self.finish(time.monotonic() - started, reason=rundir.reason_of(exc))
+            raise
+        wall = time.monotonic() - started
+        self.finished = True
+        self.publish_clock(messages.Tick(sender=NAME, k=self.world.k, t=self.world.t, alive=(), done=True))
+        self.collect_stats()
+        return self.finish(wall)
+
+    def loop(self, started: float, progress: Callable[[float, float], None] | None) -> None:
+        """Tick by tick to the end of the scenario, the run directory flushed after each."""
         world, run = self.world, self.scenario.run
         while True:
             k, t = world.k, world.t
@@ -190,22 +234,27 @@ class Simulator:
                 world.command(vessel, (cmd.delta, cmd.n))
                 targets[vessel] = (float(cmd.target[0]), float(cmd.target[1]))
                 self.timing.append((t, vessel, cmd.T))
-            world.record(obs.circles, targets)
+            if self.admission.mismatch_began(k):
+                world.events.append({"t": t, "kind": "obstacles_mismatch", "sender": obs.sender})
+            circles = self.field.at(t)  # the truth, whatever the report said
+            world.record(circles, targets)
+            if self.writer is not None:
+                self.writer.flush(world, self.timing)
             if progress is not None:
                 progress(t, run.duration)
             if world.done(self.alive):
                 break
-            world.advance(obs.circles, obs.ids)
-        wall = time.monotonic() - started
-        self.finished = True
-        self.bus.publish(self.keys.clock, messages.Tick(sender=NAME, k=world.k, t=world.t, alive=(), done=True))
-        self.collect_stats()
-        return self.finish(wall)
+            world.advance(circles, self.field.ids)
+
+    def publish_clock(self, tick: messages.Tick) -> None:
+        """A tick on the clock, remembered so that it is known when heard back."""
+        self.sent_ticks.add((tick.k, tick.done))
+        self.bus.publish(self.keys.clock, tick)
 
     def publish_tick(self, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
         """The tick and every vessel's state (or only some vessels', when resending)."""
         world = self.world
-        self.bus.publish(self.keys.clock, messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
+        self.publish_clock(messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
         for vessel in self.agent_ids:
             if only is None or vessel in only:
                 ids, rows = world.contacts(vessel)
@@ -234,37 +283,32 @@ class Simulator:
         while not expected <= set(self.stats) and time.monotonic() < deadline:
             self.poll()
 
-    def finish(self, wall: float) -> dict:
-        stats = [s for s in self.stats.values()]
-        nodes = [{"name": NAME, "pid": os.getpid(), "host": socket.gethostname()}]
-        nodes += [{"name": s.name, "pid": s.pid, "host": s.host} for s in sorted(stats, key=lambda s: s.name)]
-        rejected = sum(self.bus.rejected.values()) + sum(int(s.counters.get("rejected", 0)) for s in stats)
-        per_node = {s.name: {k: v for k, v in s.counters.items() if k != "links"} for s in stats}
-        links: dict[str, dict] = {}
-        for s in stats:
-            links |= s.counters.get("links", {})
-        delivered = sum(v["delivered"] for v in links.values())
-        comms = {
-            "sent": sum(v["sent"] for v in links.values()),
-            "delivered": delivered,
-            "dropped": sum(v["dropped"] for v in links.values()),
-            "rejected": rejected,
-            "latency_mean": round(sum(v["latency_mean"] * v["delivered"] for v in links.values()) / delivered, 6) if delivered else 0.0,
-            "links": dict(sorted(links.items())),
-        }
-        result = rundir.summarise(
-            self.scenario,
-            self.world,
-            self.timing,
-            wall_time=wall,
-            nodes=nodes,
-            comms=comms,
-            node_counters=per_node,
-            meta=self.meta,
-        )
-        if self.out_dir is not None:
-            rundir.write(self.out_dir, self.scenario, self.world, self.timing, result)
+    def finish(self, wall: float, reason: str | None = None) -> dict:
+        """metrics.json from the world and the nodes' counters; the run directory closed."""
+        result = metrics_of(self, wall, reason)
+        if self.writer is not None:
+            self.writer.close(self.world, self.timing, result)
+            self.writer = None
         return result
+
+
+def metrics_of(sim: Simulator, wall: float, reason: str | None) -> dict:
+    """metrics.json of a simulator's run so far (`reason`: why it ended early, or None)."""
+    stats = sorted(sim.stats.values(), key=lambda s: s.name)
+    nodes = [{"name": NAME, "pid": os.getpid(), "host": socket.gethostname()}]
+    nodes += [{"name": s.name, "pid": s.pid, "host": s.host} for s in stats]
+    return rundir.summarise(
+        sim.scenario,
+        sim.world,
+        sim.timing,
+        wall_time=wall,
+        nodes=nodes,
+        comms=rundir.comms_of(stats, sum(sim.bus.rejected.values())),
+        rejected={NAME: dict(sorted(sim.admission.rejected.items()))},
+        node_counters={s.name: {k: v for k, v in s.counters.items() if k != "links"} for s in stats},
+        meta=sim.meta,
+        reason=reason,
+    )
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: Any) -> dict:

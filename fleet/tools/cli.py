@@ -104,6 +104,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = load_or_exit(args.scenario, overrides)
     out = Path(args.out) if args.out else default_out(sc)
     progress = Progress(sc.run.name)
+    from fleet.runtime import shell
+
+    shell.install_signals()  # SIGTERM too stops the nodes and closes the run directory
     try:
         if args.bus == "memory":
             from fleet.tools.launcher import run_memory
@@ -114,10 +117,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
             topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
             result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viewer, topology=topology)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, shell.Stop) as exc:
         progress.close()
-        print("fleet: interrupted; every node stopped", file=sys.stderr)
-        return 130
+        print(f"fleet: interrupted; every node stopped; partial results in {out}", file=sys.stderr)
+        return 143 if str(exc) == "SIGTERM" else 130
     except RuntimeError as exc:
         progress.close()
         print(f"fleet: {exc}", file=sys.stderr)

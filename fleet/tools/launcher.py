@@ -19,11 +19,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fleet.core.params import Scenario
+from fleet.tools.fault_plan import FaultPlan
 from fleet.tools.supervisor import Child, Supervisor, node_argv
 from fleet.wire import messages
 from fleet.wire.bus import Hub, MemoryBus
 from vessel_agent import node as agent_node
-from world_sim import obstacle_node, sim_node
+from world_sim import obstacle_node, rundir, sim_node
 
 if TYPE_CHECKING:
     from fleet.wire import messages
@@ -33,15 +34,19 @@ log = logging.getLogger(__name__)
 Progress = Callable[[float, float], None]
 
 
-def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None, viz: str = "none") -> dict:
+def run_memory(
+    scenario: Scenario, out_dir: Path | None, progress: Progress | None = None, run_name: str | None = None, viz: str = "none", hub: Hub | None = None
+) -> dict:
     """Run every node of a scenario in this process over the in-memory bus; return metrics.
 
     Each node is a thread with its own bus handle. Process faults are played on the agents'
     control inputs: kill ends the thread, pause withdraws its token and deafens it, restart
     ends it and later starts a fresh agent, as the Zenoh launcher does with signals.
+    hub: the medium to run on (a test's own node may sit on it, as another peer would).
+    A node that fails leaves metrics.json `completed: false` with the reason, then raises.
     """
     name = run_name or scenario.run.name
-    hub = Hub()
+    hub = hub or Hub()
     failures: list[BaseException] = []
     threads: list[threading.Thread] = []
     agents: dict[str, agent_node.Agent] = {}
@@ -66,9 +71,10 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         start(agents[vessel_id].run, bus)
 
     def on_event(event: messages.Event) -> None:
-        if event.kind != "fault" or event.data.get("vessel") not in agents:
+        planned = plan.admit(event.sender, event.t, event.data) if event.kind == "fault" else None
+        if planned is None or planned[0] not in agents:
             return
-        vessel, what = str(event.data["vessel"]), str(event.data["fault"])
+        vessel, what = planned
         if what == "rejoin":
             start_agent(vessel)
         else:
@@ -79,7 +85,9 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         from fleet.viewer import node as viz_node
 
         viz_thread = viz_node.start_memory(hub, scenario, name, viz, out_dir)  # waits for its token; never raises
+    plan = FaultPlan(scenario.faults, scenario.run.control_interval)
     control = MemoryBus(hub, "launcher")
+    control.subscribe(messages.Keys(name).clock, messages.Tick, lambda m: plan.hear_tick(m.sender, m.t))
     control.subscribe(messages.Keys(name).events, messages.Event, on_event)
     gen_bus = MemoryBus(hub, obstacle_node.NAME)
     sim_bus = MemoryBus(hub, sim_node.NAME)
@@ -96,12 +104,15 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
         th.join(timeout=5.0)
     if viz_thread is not None:
         viz_thread.join(timeout=30.0)  # let it drain and write the recording's footer
-    if failures:
-        raise RuntimeError(f"a node failed: {failures[0]!r}")
     # One OS process ran every node: metrics list it once.
     result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname()}]
+    result["rejected"]["launcher"] = dict(plan.rejected)
+    if failures:
+        result["completed"], result["reason"] = False, f"a node failed: {failures[0]!r}"
     if out_dir is not None:
-        (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
+        rundir.write_json(out_dir / "metrics.json", result)
+    if failures:
+        raise RuntimeError(result["reason"])
     return result
 
 
@@ -181,9 +192,15 @@ def run_zenoh(
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     keys = messages.Keys(name)
     holders = liveliness_holders(keys, children, [v.id for v in scenario.vessels], viz_child)
-    with Supervisor(children, env, out_dir / "logs", agent_args) as sup:
-        sup.run(zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
-    result = collect_metrics(out_dir, children, sup.started)
+    plan = FaultPlan(scenario.faults, scenario.run.control_interval)
+    try:
+        with Supervisor(children, env, out_dir / "logs", agent_args, plan) as sup:
+            sup.run(zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
+    except BaseException as exc:  # every child has stopped: close what the run left on disk
+        rundir.close_partial(out_dir, scenario, rundir.reason_of(exc), meta)
+        collect_metrics(out_dir, children, time.monotonic(), plan)
+        raise
+    result = collect_metrics(out_dir, children, sup.started, plan)
     if progress is not None:
         progress(result["sim_time"], scenario.run.duration)
     return result
@@ -199,7 +216,7 @@ def liveliness_holders(keys: messages.Keys, children: list[Child], vessels: list
     return holders
 
 
-def collect_metrics(out_dir: Path, children: list[Child], started: float) -> dict:
+def collect_metrics(out_dir: Path, children: list[Child], started: float, plan: FaultPlan) -> dict:
     """The simulator's metrics.json, completed with every process that took part; rewritten."""
     metrics_file = out_dir / "metrics.json"
     if not metrics_file.exists():
@@ -218,5 +235,6 @@ def collect_metrics(out_dir: Path, children: list[Child], started: float) -> dic
         for ch in children
     ]
     result["wall_time_total"] = round(time.monotonic() - started, 3)
-    metrics_file.write_text(json.dumps(result, indent=2) + "\n")
+    result.setdefault("rejected", {})["launcher"] = dict(plan.rejected)
+    rundir.write_json(metrics_file, result)
     return result

@@ -3,7 +3,8 @@
 `Child` is one node process; `Supervisor` holds the children of a run. Entering it starts
 every child, leaving it stops every one (SIGTERM to its process group, SIGKILL after
 `STOP_GRACE`), however the block ends. `Supervisor.run` waits for the nodes' liveliness
-tokens, plays the process faults the simulator announces, and returns when the simulator
+tokens, plays the scenario's process faults when the simulator's announcement matches one
+(`fleet.tools.fault_plan`: never a fault a message alone asks for), and returns when the simulator
 has ended and the others have left. On Ctrl-C or a crash every child is sent SIGTERM at
 once, before this process closes its own Zenoh session, so the nodes wind down while it does.
 """
@@ -16,10 +17,13 @@ import signal
 import subprocess
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from fleet.tools.fault_plan import FaultPlan
 
 if TYPE_CHECKING:
     from fleet.wire import messages
@@ -113,8 +117,11 @@ class Supervisor:
     vessel's agent arguments, to start a fresh agent when the simulator announces a rejoin.
     """
 
-    def __init__(self, children: list[Child], env: dict[str, str], log_dir: Path, agent_args: dict[str, list[str]]) -> None:
+    def __init__(
+        self, children: list[Child], env: dict[str, str], log_dir: Path, agent_args: dict[str, list[str]], plan: FaultPlan | None = None
+    ) -> None:
         self.children = children
+        self.plan = plan or FaultPlan((), 1.0)
         self.env = env
         self.log_dir = log_dir
         self.agent_args = agent_args
@@ -147,21 +154,27 @@ class Supervisor:
         """
         from fleet.wire import messages, zenoh_bus
 
-        ticks: list[float] = []
-        faults: list[messages.Event] = []
+        ticks: deque[messages.Tick] = deque()
+        faults: deque[messages.Event] = deque()
         alive: set[str] = set()
         with zenoh_bus.ZenohBus("fleet", conf) as bus:  # type: ignore[arg-type]
             try:
-                bus.subscribe(keys.clock, messages.Tick, lambda m: ticks.append(m.t))
+                bus.subscribe(keys.clock, messages.Tick, ticks.append)
                 bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)
                 bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))
                 self.wait_up(alive, dict(holders), startup_timeout)
                 while self.sim.proc is not None and self.sim.proc.poll() is None:
+                    while ticks:
+                        tick = ticks.popleft()
+                        self.plan.hear_tick(tick.sender, tick.t)
                     while faults:
-                        self.play_fault(faults.pop(0))
+                        event = faults.popleft()
+                        planned = self.plan.admit(event.sender, event.t, event.data)
+                        if planned is not None:
+                            self.play_fault(*planned)
                     self.check(during_startup=False)
-                    if progress is not None and ticks:
-                        progress(ticks[-1], duration)
+                    if progress is not None and self.plan.clock > 0:
+                        progress(self.plan.clock, duration)
                     time.sleep(POLL)
                 self.finish()
             except BaseException:
@@ -199,9 +212,8 @@ class Supervisor:
         for ch in self.children:
             ch.stop()
 
-    def play_fault(self, event: messages.Event) -> None:
-        """Carry out a process fault the simulator announced: signals, or a fresh agent."""
-        vessel, what = str(event.data.get("vessel")), str(event.data.get("fault"))
+    def play_fault(self, vessel: str, what: str) -> None:
+        """Carry out a process fault of the scenario: signals, or a fresh agent."""
         name = f"vessel-agent:{vessel}"
         if what == "rejoin" and vessel in self.agent_args:
             generation = sum(ch.name.startswith(name) for ch in self.children)
