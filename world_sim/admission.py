@@ -2,7 +2,7 @@
 vessel, for the tick it waits for; obstacle reports from the generator, judged against its own field.
 
 Nothing here touches the bus: the simulator's shell asks, counts the answer by reason, and
-files only what is let in (docs/reliability.md).
+files only what is let in.
 """
 
 from __future__ import annotations

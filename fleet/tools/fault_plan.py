@@ -35,6 +35,10 @@ class FaultPlan:
         if sender == SIMULATOR:
             self.clock = max(self.clock, t)
 
+    def due(self, t: float) -> bool:
+        """Whether the simulator's clock, as heard here, has reached an announcement at t."""
+        return t <= self.clock + self.interval + 1e-6
+
     def admit(self, sender: str, t: float, data: dict[str, Any]) -> tuple[str, str] | None:
         """The (vessel, what) to play for a fault announcement, or None (counted) when it is not in the plan."""
         vessel, what = str(data.get("vessel")), str(data.get("fault"))
@@ -43,7 +47,7 @@ class FaultPlan:
             return None
         for i, (v, w, at) in enumerate(self.pending):
             if v == vessel and w == what and at - 1e-6 <= t < at + self.interval - 1e-9:  # the first tick at or after it
-                if not self.clock - CLOCK_SLACK * self.interval <= t <= self.clock + self.interval + 1e-6:
+                if not (self.clock - CLOCK_SLACK * self.interval <= t and self.due(t)):
                     self.rejected["fault_time"] += 1
                     return None
                 del self.pending[i]

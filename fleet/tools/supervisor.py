@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
 POLL = 0.05  # s between two looks at the children while the run goes on
 STARTUP_POLL = 0.02  # s between two looks while waiting for the tokens
+FAULT_HOLD = 5.0  # s a fault announcement may wait for this session's view of the clock to catch up
 
 Progress = Callable[[float, float], None]
 
@@ -156,6 +157,7 @@ class Supervisor:
 
         ticks: deque[messages.Tick] = deque()
         faults: deque[messages.Event] = deque()
+        held: dict[int, float] = {}  # when each announcement was first looked at
         alive: set[str] = set()
         with zenoh_bus.ZenohBus("fleet", conf) as bus:  # type: ignore[arg-type]
             try:
@@ -168,7 +170,10 @@ class Supervisor:
                         tick = ticks.popleft()
                         self.plan.hear_tick(tick.sender, tick.t)
                     while faults:
-                        event = faults.popleft()
+                        event = faults[0]
+                        if not self.plan.due(event.t) and time.monotonic() < held.setdefault(id(event), time.monotonic()) + FAULT_HOLD:
+                            break  # this session may hear the clock late: wait for it to reach the announcement
+                        faults.popleft()
                         planned = self.plan.admit(event.sender, event.t, event.data)
                         if planned is not None:
                             self.play_fault(*planned)

@@ -83,8 +83,9 @@ def start_realtime_run(tmp_path: Path, scale: str = "20") -> tuple[subprocess.Po
     proc = fleet("run", str(TEST_ONE), "--out", str(out), "--realtime", scale)
     assert wait_for(lambda: len(children(proc.pid)) >= 5, 30), "the nodes did not start"
     assert wait_for(lambda: (out / "logs").exists(), 10)
-    # let the run get under way: the simulator's first ticks
-    time.sleep(3.0)
+    # the run is under way once the simulator's first rows are on disk (every node is up)
+    series = out / "timeseries.csv"
+    assert wait_for(lambda: series.is_file() and series.read_text().count("\n") > 3, 60), "no rows came"
     return proc, out
 
 
