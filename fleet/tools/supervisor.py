@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
 POLL = 0.05  # s between two looks at the children while the run goes on
 STARTUP_POLL = 0.02  # s between two looks while waiting for the tokens
-FAULT_HOLD = 5.0  # s a fault announcement may wait for this session's view of the clock to catch up
+FAULT_HOLD = 30.0  # s a fault announcement may wait for this session's view of the clock to catch up
 
 Progress = Callable[[float, float], None]
 
