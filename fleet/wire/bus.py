@@ -35,7 +35,7 @@ Watcher = Callable[[str, bool], None]
 class Check(Protocol):
     """What a bus asks of a validator: why a decoded message is refused, or None."""
 
-    def check(self, key: str, msg: Any) -> str | None: ...
+    def check(self, key: str, msg: Any, body: bytes = b"") -> str | None: ...
 
 
 def matches(pattern: str, key: str) -> bool:
@@ -96,7 +96,7 @@ class Bus(ABC):
         except messages.Rejected as exc:
             self.reject(key, exc.reason, str(exc))
             return
-        reason = self.validator.check(key, msg) if self.validator is not None else None
+        reason = self.validator.check(key, msg, body) if self.validator is not None else None
         if reason is not None:
             self.reject(key, reason)
             return

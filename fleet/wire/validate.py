@@ -12,7 +12,7 @@ it about every decoded message (`Bus.use`) and counts a refusal by key kind and 
   box around the scenario's area, the models' speeds, r/min and rudder plus a margin,
   plans no longer than the horizon), or a tick whose time is not its number's;
 - ``stale`` / ``ahead``: a tick outside the window the receiver expects, ``duplicate``:
-  a (sender, kind, tick) it has already taken (a replay, or the simulator's resend of a
+  the same message bytes it has already taken (a replay, or the simulator's resend of a
   state to a late agent that already holds it). The clock's own ticks are exempt: the
   simulator resends tick k to a node that may have missed it, and the obstacle generator
   answers a resent tick with its report again.
@@ -25,6 +25,7 @@ or cut off, and the run went on without it); reports may be as old as the horizo
 
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 import time
@@ -118,7 +119,7 @@ class Validator:
         self.clock = clock
         self.ref: int | None = None  # the receiver's tick
         self.ref_wall = clock()
-        self.taken: set[tuple[str, str, int]] = set()
+        self.taken: set[tuple[str, str, int, bytes]] = set()
         self._lock = threading.Lock()
         self._checks: dict[type, Callable[[str, Any], str | None]] = {
             Tick: self._tick,
@@ -135,14 +136,16 @@ class Validator:
         with self._lock:
             self._advance(k)
 
-    def check(self, key: str, msg: Any) -> str | None:
-        """Why `msg`, heard on `key`, is refused (a reason of the module docstring), or None."""
+    def check(self, key: str, msg: Any, body: bytes = b"") -> str | None:
+        """Why `msg`, heard on `key`, is refused (a reason of the module docstring), or None.
+
+        body: the message's encoded bytes; a duplicate is the same bytes again."""
         judge = self._checks.get(type(msg))
         reason = judge(key, msg) if judge is not None else None
         if reason is not None or not hasattr(msg, "k"):
             return reason
         with self._lock:
-            return self._window(msg)
+            return self._window(msg, hashlib.blake2b(body, digest_size=16).digest())
 
     # -- the window -------------------------------------------------------------------
 
@@ -153,11 +156,15 @@ class Validator:
             self.taken = {t for t in self.taken if t[2] >= floor}
         self.ref_wall = self.clock()
 
-    def _window(self, msg: Any) -> str | None:
+    def _window(self, msg: Any, digest: bytes) -> str | None:
         k, kind = msg.k, messages.KINDS[type(msg)]
         if not 0 <= k <= self.limits.last_tick:
             return "ahead" if k > 0 else "stale"
-        mark = (msg.sender, kind, k)
+        # the same bytes again: a replay, or a resend the receiver already holds. A different
+        # message under the same (sender, kind, tick) is not a duplicate: were it one, a
+        # forgery that came first would shut out the real message; the node's own checks
+        # (the simulator's admission, the agents' newest-report rule) decide between them.
+        mark = (msg.sender, kind, k, digest)
         if mark in self.taken and not isinstance(msg, Tick):
             return "duplicate"
         if self.ref is not None:

@@ -147,6 +147,16 @@ def test_a_second_copy_is_a_duplicate_and_a_tick_resend_is_not():
     assert v.check(KEYS.clock, tick) is None  # the simulator resends a tick to late nodes
 
 
+def test_a_different_message_under_the_same_sender_and_tick_is_not_a_duplicate():
+    # a forgery that arrives first must not shut out the real message: only the same bytes
+    # again are a duplicate; the node's own checks choose between two different ones
+    v, key = judge(), KEYS.report("follower1")
+    forged, real = report(x=900.0), report()
+    assert v.check(key, forged, messages.encode(forged)) is None
+    assert v.check(key, real, messages.encode(real)) is None
+    assert v.check(key, real, messages.encode(real)) == "duplicate"
+
+
 def test_the_window_follows_the_ticks_and_resyncs_after_a_silence():
     clock = Clock()
     v = judge(clock, ref=None)
