@@ -157,7 +157,7 @@ class Agent:
     def announce(self) -> None:
         """Tell the simulator which nodes this one can hear (see `messages.Links`)."""
         links = messages.Links(vessel=self.id, hears=frozenset(self.alive_peers | self.heard_nodes))
-        self.bus.publish(self.keys.links, links.event())
+        self.bus.publish(self.keys.links_of(self.id), links.event())
 
     def control(self, what: str) -> bool:
         """Process faults on the in-memory bus: kill, pause, resume (Zenoh uses real signals)."""
@@ -289,7 +289,7 @@ class Agent:
         }
         name = f"vessel-agent:{self.id}"
         stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
-        self.bus.publish(self.keys.stats, stats)
+        self.bus.publish(self.keys.stats_of(self.id), stats)
 
 
 def warm_up(pilot_: pilot.Pilot, scenario: Scenario, vessel_id: str) -> None:

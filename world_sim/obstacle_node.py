@@ -48,4 +48,4 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
                 sent += 1
     counters = {"sent": sent, "rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
-    bus.publish(keys.stats, stats)
+    bus.publish(keys.stats_of(NAME), stats)

@@ -354,14 +354,24 @@ class Keys:
     def events(self) -> str:
         return f"{self.root}/events"
 
+    def links_of(self, vessel: str) -> str:
+        """Which nodes an agent hears (the simulator's join check), apart from `events`: a key per
+        vessel, so that the router's ACL lets only that vessel's identity put on it."""
+        return f"{self.root}/links/{vessel}"
+
     @property
     def links(self) -> str:
-        """Which nodes each agent hears (the simulator's join check), apart from `events`."""
-        return f"{self.root}/links"
+        """Every agent's `links_of` (subscribe to it; publish on `links_of`)."""
+        return self.links_of("*")
+
+    def stats_of(self, sender: str) -> str:
+        """A node's end-of-run counters (sender: a vessel id or ``obstacle-gen``), one key per sender."""
+        return f"{self.root}/stats/{sender}"
 
     @property
     def stats(self) -> str:
-        return f"{self.root}/stats"
+        """Every node's `stats_of` (subscribe to it; publish on `stats_of`)."""
+        return self.stats_of("*")
 
     @property
     def scenario(self) -> str:
@@ -386,8 +396,16 @@ class Keys:
 
     @staticmethod
     def kind_of(key: str) -> str:
-        """What a key carries, as counted: ``clock``, ``state``, ``report``, ``events``..."""
-        return key.rstrip("/").rpartition("/")[2]
+        """What a key carries, as counted: ``clock``, ``state``, ``report``, ``events``, ``links``, ``stats``..."""
+        head, _, last = key.rstrip("/").rpartition("/")
+        parent = head.rpartition("/")[2]
+        return parent if parent in ("links", "stats") else last
+
+    @staticmethod
+    def sender_of(key: str) -> str | None:
+        """The sender a per-sender key names (``.../links/<id>``, ``.../stats/<id>``), else None."""
+        head, _, last = key.rstrip("/").rpartition("/")
+        return last if head.rpartition("/")[2] in ("links", "stats") else None
 
     @staticmethod
     def vessel_of(key: str) -> str | None:

@@ -254,6 +254,8 @@ class Validator:
         if msg.sender not in members:
             return "unknown_sender"
         if Keys.kind_of(key) == "links":
+            if Keys.sender_of(key) != msg.sender:
+                return "sender"
             hears = msg.data.get("hears")
             if msg.kind != "agent_ready" or msg.data.get("vessel") != msg.sender or msg.sender not in self.limits.vessels:
                 return "sender"
@@ -264,6 +266,8 @@ class Validator:
     def _stats(self, key: str, msg: Stats) -> str | None:
         vessel = msg.name.removeprefix("vessel-agent:")
         if not (msg.sender == msg.name == GENERATOR or (msg.name != vessel and vessel == msg.sender)):
+            return "sender"
+        if Keys.sender_of(key) not in (None, msg.sender):
             return "sender"
         if msg.sender not in self.limits.vessels | {GENERATOR}:
             return "unknown_sender"

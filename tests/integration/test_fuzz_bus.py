@@ -67,10 +67,10 @@ def hostile(keys: Keys, rng: random.Random) -> list[tuple[str, bytes]]:
         (keys.report("intruder"), report("intruder", plan=np.zeros((0, 2)))),
         (keys.command("intruder"), command("intruder")),
         (keys.events, Event(sender="ghost", t=1.0, kind="goal", data={"vessel": "leader"})),
-        (keys.links, Event(sender="ghost", t=0.0, kind="agent_ready", data={"vessel": "ghost", "hears": []})),
-        (keys.links, Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "follower1", "hears": []})),
-        (keys.stats, Stats(sender="ghost", name="vessel-agent:ghost", pid=1, host="x")),
-        (keys.stats, Stats(sender="leader", name="vessel-agent:leader", pid=1, host="x", counters={"links": 1})),
+        (keys.links_of("ghost"), Event(sender="ghost", t=0.0, kind="agent_ready", data={"vessel": "ghost", "hears": []})),
+        (keys.links_of("leader"), Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "follower1", "hears": []})),
+        (keys.stats_of("ghost"), Stats(sender="ghost", name="vessel-agent:ghost", pid=1, host="x")),
+        (keys.stats_of("leader"), Stats(sender="leader", name="vessel-agent:leader", pid=1, host="x", counters={"links": 1})),
     ]
     for v in VESSELS:
         out += [

@@ -157,7 +157,7 @@ def test_fuzzed_payloads_on_every_key_crash_nothing(tmp_path):
     proc, out = start_realtime_run(tmp_path, scale="25")
     run = run_name(proc)
     keys = messages.Keys(run)
-    targets = [keys.clock, keys.obstacles, keys.events, keys.links, keys.stats]
+    targets = [keys.clock, keys.obstacles, keys.events, keys.links_of("leader"), keys.stats_of("leader")]
     for vid in ("leader", "follower1", "follower2"):
         targets += [keys.state(vid), keys.command(vid), keys.report(vid)]
     logs = out / "logs" / "world-sim.log"

@@ -29,7 +29,7 @@ KEY_OF = {
     "command": KEYS.command("leader"),
     "report": KEYS.report("leader"),
     "event": KEYS.events,
-    "stats": KEYS.stats,
+    "stats": KEYS.stats_of("leader"),
 }
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

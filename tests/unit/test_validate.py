@@ -68,8 +68,8 @@ GOOD = [
     (KEYS.command("leader"), command()),
     (KEYS.obstacles, obstacles()),
     (KEYS.clock, Tick(sender="world-sim", k=5, t=5.0, alive=("leader", "follower1"))),
-    (KEYS.links, Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "leader", "hears": ["follower1", "obstacle-gen"]})),
-    (KEYS.stats, Stats(sender="leader", name="vessel-agent:leader", pid=1, host="h", counters={"decisions": 3, "rejections": {"report": {"shape": 1}}})),
+    (KEYS.links_of("leader"), Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "leader", "hears": ["follower1", "obstacle-gen"]})),
+    (KEYS.stats_of("leader"), Stats(sender="leader", name="vessel-agent:leader", pid=1, host="h", counters={"decisions": 3, "rejections": {"report": {"shape": 1}}})),
 ]
 
 
@@ -85,15 +85,15 @@ BAD = {
         (KEYS.state("leader"), state(contact_ids=("ghost",))),
         (KEYS.clock, Tick(sender="world-sim", k=5, t=5.0, alive=("ghost",))),
         (KEYS.events, Event(sender="ghost", t=1.0, kind="goal")),
-        (KEYS.stats, Stats(sender="ghost", name="vessel-agent:ghost", pid=1, host="h")),
+        (KEYS.stats_of("ghost"), Stats(sender="ghost", name="vessel-agent:ghost", pid=1, host="h")),
     ],
     "sender": [
         (KEYS.state("follower1"), state()),  # leader's state on follower1's key
         (KEYS.state("leader"), state(sender="leader")),  # a state not from the simulator
         (KEYS.obstacles, obstacles(sender="leader")),
         (KEYS.clock, Tick(sender="obstacle-gen", k=5, t=5.0)),
-        (KEYS.links, Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "follower1", "hears": []})),
-        (KEYS.stats, Stats(sender="leader", name="vessel-agent:follower1", pid=1, host="h")),
+        (KEYS.links_of("leader"), Event(sender="leader", t=0.0, kind="agent_ready", data={"vessel": "follower1", "hears": []})),
+        (KEYS.stats_of("leader"), Stats(sender="leader", name="vessel-agent:follower1", pid=1, host="h")),
     ],
     "shape": [
         (KEYS.report("follower1"), report(plan=np.zeros((0, 2)))),
@@ -103,7 +103,7 @@ BAD = {
         (KEYS.state("leader"), state(contacts=np.zeros((2, 4)))),
         (KEYS.obstacles, obstacles(circles=np.zeros((1, 3)))),
         (KEYS.command("leader"), command(target=np.zeros(3))),
-        (KEYS.stats, Stats(sender="leader", name="vessel-agent:leader", pid=1, host="h", counters={"links": 3})),
+        (KEYS.stats_of("leader"), Stats(sender="leader", name="vessel-agent:leader", pid=1, host="h", counters={"links": 3})),
     ],
     "nonfinite": [
         (KEYS.report("follower1"), report(plan=np.full((31, 2), np.nan))),
