@@ -29,6 +29,8 @@ Endpoints are Zenoh locators such as tcp/192.168.1.10:7447. Multicast scouting i
 name at least one endpoint to connect to (a `fleet router`, or the simulator's --listen).
 With a run key (FLEET_RUN_KEY in the environment, which `fleet run` sets for its nodes, or
 --key-file) every payload is signed and checked; without one the bus is unauthenticated.
+With --certs DIR (from `fleet certs`) the node is a mutual-TLS client of a secure `fleet
+router` (connect to tls/ROUTER_HOST:7447) and runs as its own certificate's identity.
 """
 KEY_ENV = "FLEET_RUN_KEY"
 
@@ -67,6 +69,7 @@ def add_bus_options(ap: argparse.ArgumentParser) -> None:
         metavar="S",
         help=f"s to wait for a client's router, then for the scenario, before exit 1 (default {CONNECT_TIMEOUT:g})",
     )
+    ap.add_argument("--certs", metavar="DIR", help="a `fleet certs` directory: be a TLS client of a secure router as this node's identity")
     ap.add_argument("--key-file", metavar="FILE", help=f"the run key, to sign and check every message (default: ${KEY_ENV})")
     ap.add_argument("--log-level", default="WARNING")
 
@@ -89,13 +92,17 @@ def open_bus(name: str, args: argparse.Namespace) -> Bus:
     if not timeout > 0:
         raise BadOptions(f"--connect-timeout: expected a number of seconds > 0, got {timeout!r}")
     source = f"{args.zenoh_config}: --zenoh-config" if args.zenoh_config else "--connect/--listen"
+    mode, extra = args.mode, secure_options(name, args)
+    if extra:
+        mode, source = "client", f"{args.certs}: --certs"
     try:
         conf = zenoh_bus.config(
-            mode=args.mode,
+            mode=mode,
             connect=args.connect,
             listen=args.listen,
             config_file=args.zenoh_config,
-            connect_timeout_ms=int(timeout * 1000) if args.mode == "client" else None,
+            connect_timeout_ms=int(timeout * 1000) if mode == "client" else None,
+            extra=extra,
         )
         try:
             key = run_key(getattr(args, "key_file", None))
@@ -103,12 +110,34 @@ def open_bus(name: str, args: argparse.Namespace) -> Bus:
             raise BadOptions(f"{args.key_file}: --key-file: cannot read the run key ({exc.strerror})") from None
         if key is None:
             log.warning("%s: no run key (%s or --key-file): the bus is unauthenticated", name, KEY_ENV)
-        return zenoh_bus.ZenohBus(name, conf, open_timeout=timeout if args.mode == "client" else None, source=source, key=key)
+        return zenoh_bus.ZenohBus(name, conf, open_timeout=timeout if mode == "client" else None, source=source, key=key)
     except zenoh_bus.ConfigError as exc:
         raise BadOptions(str(exc)) from None
     except zenoh_bus.ConnectTimeout:
         where = ", ".join(args.connect) or "the config's endpoints"
         raise SystemExit(f"{name}: no router answered on {where} within {timeout:g} s (--connect-timeout)") from None
+
+
+def secure_options(name: str, args: argparse.Namespace) -> dict[str, object]:
+    """The TLS entries of a ``--certs`` node (none without it); `BadOptions` for files or options that cannot work.
+
+    A secure node is a client of the router and nothing else: a listener or a peer link
+    would let others reach it past the router's ACL (docs/security.md).
+    """
+    from fleet.wire import secure
+
+    certs = getattr(args, "certs", None)
+    if not certs:
+        return {}
+    if args.listen:
+        raise BadOptions(f"--certs {certs}: expected no --listen (a secure node is only a client of the router), got {', '.join(args.listen)}")
+    plain = [e for e in args.connect if not e.startswith("tls/")]
+    if plain or not (args.connect or args.zenoh_config):
+        raise BadOptions(f"--certs {certs}: expected --connect tls/ROUTER_HOST:PORT, got {', '.join(plain) or 'no --connect'}")
+    try:
+        return secure.client_tls(certs, secure.identity_of(name))
+    except secure.SecurityError as exc:
+        raise BadOptions(str(exc)) from None
 
 
 def fetch_scenario(bus: Bus, run: str, timeout: float = 30.0) -> Scenario:

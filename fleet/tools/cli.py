@@ -129,7 +129,14 @@ def cmd_run(args: argparse.Namespace) -> int:
             from fleet.tools.launcher import run_zenoh
 
             topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
-            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viewer, topology=topology)
+            certs = Path(args.certs) if args.certs else (out / "certs" if args.secure else None)
+            if args.secure and not args.certs:
+                from fleet.tools import certs as certs_tool
+
+                certs_tool.issue_for(certs, [v.id for v in sc.vessels])
+            if certs is not None:
+                topology = "router"  # a secure run is a star of TLS clients around the router (docs/security.md)
+            result = run_zenoh(sc, out, progress, realtime=args.realtime, viz=args.viewer, topology=topology, certs=certs)
     except KeyboardInterrupt:
         progress.close()
         print("fleet: interrupted; every node stopped", file=sys.stderr)
@@ -138,6 +145,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         progress.close()
         print(f"fleet: {exc}", file=sys.stderr)
         return EXIT_FAILURE
+    except ValueError as exc:  # certificates that cannot work (fleet.wire.secure.SecurityError, certs.CertsError)
+        progress.close()
+        print(f"fleet: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     progress.close()
     print(summary(result))
     print(f"\nrun directory: {out}")
@@ -151,7 +162,12 @@ def cmd_router(args: argparse.Namespace) -> int:
     from fleet.wire import zenoh_bus
     from fleet.wire.messages import Keys
 
-    listen = args.listen or ["tcp/0.0.0.0:7447"]
+    listen = args.listen or ["tls/0.0.0.0:7447" if args.secure else "tcp/0.0.0.0:7447"]
+    try:
+        extra = router_security(args, listen)
+    except ValueError as exc:
+        print(f"fleet router: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     stop = threading.Event()
     shell.install_signals()
 
@@ -160,12 +176,41 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     try:
         until = Keys(args.until_done).alive("world-sim", "*") if args.until_done else None
-        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until, ready=ready)
+        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until, ready=ready, extra=extra)
     except shell.Stop:
         stop.set()
     except zenoh_bus.ConfigError as exc:
         print(f"fleet router: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    return EXIT_OK
+
+
+def router_security(args: argparse.Namespace, listen: list[str]) -> dict:
+    """A ``--secure`` router's TLS listener and ACL (none without it); ValueError, one line, for what cannot work."""
+    from fleet.wire import secure
+
+    if not args.secure:
+        return {}
+    if not args.certs or not args.scenario:
+        raise ValueError("--secure: expected --certs DIR and --scenario FILE (the ACL is made from the scenario's vessels)")
+    plain = [e for e in listen if not e.startswith("tls/")]
+    if plain:
+        raise ValueError(f"--secure: expected tls/HOST:PORT listen endpoints only, got {', '.join(plain)}")
+    sc = load_or_exit(args.scenario, [])
+    run = args.run or sc.run.name
+    return secure.router_tls(args.certs) | {"access_control": secure.acl([v.id for v in sc.vessels], run)}
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    from fleet.tools import certs
+
+    vessels = [v.id for v in load_or_exit(args.scenario, []).vessels] if args.scenario else []
+    try:
+        files = certs.issue_for(Path(args.dir), vessels, args.host, force=args.force)
+    except (certs.CertsError, OSError) as exc:
+        print(f"fleet certs: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"{args.dir}: a CA and {len(files) // 2 - 1} certificates ({', '.join(p.stem for p in files[2::2])}); keep ca.key on this machine")
     return EXIT_OK
 
 
@@ -244,6 +289,8 @@ def parser() -> argparse.ArgumentParser:
         help="Zenoh: peers linked to each other, or clients of a router; auto: router above 10 vessels",
     )
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value")
+    run.add_argument("--secure", action="store_true", help="every node a mutual-TLS client of a router with an ACL (docs/security.md)")
+    run.add_argument("--certs", metavar="DIR", help="with --secure: a `fleet certs` directory (default: made in the run directory)")
     add_limit_options(run)
     run.set_defaults(func=cmd_run)
 
@@ -267,7 +314,18 @@ def parser() -> argparse.ArgumentParser:
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone")
+    router.add_argument("--secure", action="store_true", help="mutual TLS only, and an ACL made from --scenario (default listen tls/0.0.0.0:7447)")
+    router.add_argument("--certs", metavar="DIR", help="with --secure: a `fleet certs` directory holding router.crt, router.key, ca.crt")
+    router.add_argument("--scenario", metavar="FILE", help="with --secure: the scenario whose vessels the ACL names")
+    router.add_argument("--run", metavar="NAME", help="with --secure: the run the ACL covers (default: the scenario's name)")
     router.set_defaults(func=cmd_router)
+
+    crt = sub.add_parser("certs", help="a CA and one certificate per node identity, for --secure runs")
+    crt.add_argument("dir", metavar="DIR")
+    crt.add_argument("--scenario", metavar="FILE", help="issue one for each of its vessels too")
+    crt.add_argument("--host", action="append", default=[], metavar="H", help="a host name or address to add to every certificate's SANs (repeatable)")
+    crt.add_argument("--force", action="store_true", help="replace existing keys and certificates")
+    crt.set_defaults(func=cmd_certs)
 
     comp = sub.add_parser("compose", help="write a compose file that runs a scenario as one container per node")
     comp.add_argument("scenario")

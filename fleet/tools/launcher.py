@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fleet.core.params import Scenario
+from fleet.tools import security as secure_run
 from fleet.tools.supervisor import Child, Supervisor, node_argv
 from fleet.wire import messages
 from fleet.wire.bus import Hub, MemoryBus
@@ -100,7 +101,8 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
     if failures:
         raise RuntimeError(f"a node failed: {failures[0]!r}")
     # One OS process ran every node: metrics list it once.
-    result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname()}]
+    result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname(), "identity": None}]
+    result["security"] = {"mode": "none"}  # one process: nothing crosses a network
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(result, indent=2) + "\n")
     return result
@@ -110,20 +112,26 @@ def run_memory(scenario: Scenario, out_dir: Path | None, progress: Progress | No
 
 
 def plan_children(
-    scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer"
+    scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer",
+    certs: Path | None = None,
 ) -> tuple[list[Child], list[str]]:
     """The processes of a run on this machine, and the bus options of the other nodes.
 
     peer: the simulator listens and every other node connects to it as a peer (they then
     link to one another directly); router: a `fleet router` listens and every node is its
     client, so a publication leaves each process once and the router fans it out.
+    certs: a secure run (router topology only): the router listens on TLS with the run's
+    ACL, and every node connects to it with its own certificate from this directory.
     """
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tls/localhost:{port}" if certs is not None else f"tcp/127.0.0.1:{port}"
     sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
     children: list[Child] = []
     if topology == "router":
-        children.append(Child("router", node_argv("fleet.tools.cli", "router", "--listen", endpoint), critical=True))
-        bus_args = ["--connect", endpoint, "--mode", "client"]
+        argv = node_argv("fleet.tools.cli", "router", "--listen", endpoint)
+        if certs is not None:
+            argv += ["--secure", "--certs", str(certs), "--scenario", str(scenario_path), "--run", run_name]
+        children.append(Child("router", argv, critical=True))
+        bus_args = ["--connect", endpoint, "--mode", "client"] + (["--certs", str(certs)] if certs is not None else [])
         sim_args += bus_args
     else:
         bus_args = ["--connect", endpoint]
@@ -146,8 +154,12 @@ def run_zenoh(
     startup_timeout: float = 60.0,
     extra_children: list[Child] | None = None,
     topology: str = "peer",
+    certs: Path | None = None,
 ) -> dict:
     """Run every node as its own OS process over Zenoh on this machine; return metrics.
+
+    certs: a `fleet certs` directory: a secure run (`fleet.tools.security.plan`), every
+    node a TLS client of the router, which enforces the ACL; None: plain TCP.
 
     Waits for the nodes on their liveliness tokens; stops every child on completion, on
     Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
@@ -162,7 +174,10 @@ def run_zenoh(
     scenario_file.write_text(scenario.text)
     port = zenoh_bus.free_port()
     meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
-    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology)
+    security, sup_conf = secure_run.plan(scenario, certs, port)
+    if certs is not None:
+        topology = "router"
+    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs)
     agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
     children += [Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *agent_args[v.id])) for v in scenario.vessels]
     children += extra_children or []
@@ -184,8 +199,9 @@ def run_zenoh(
     keys = messages.Keys(name)
     holders = liveliness_holders(keys, children, [v.id for v in scenario.vessels], viz_child)
     with Supervisor(children, env, out_dir / "logs", agent_args) as sup:
-        sup.run(zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
+        sup.run(sup_conf or zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
     result = collect_metrics(out_dir, children, sup.started)
+    result = secure_run.record(out_dir, result, security)
     if progress is not None:
         progress(result["sim_time"], scenario.run.duration)
     return result

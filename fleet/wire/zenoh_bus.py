@@ -52,7 +52,7 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -180,6 +180,7 @@ def config(
     config_file: str | None = None,
     lease_ms: int = 1000,
     connect_timeout_ms: int | None = None,
+    extra: Mapping[str, Any] | None = None,
 ) -> zenoh.Config:
     """A session config: `config_file` (JSON5) if given, then these overrides.
 
@@ -192,6 +193,7 @@ def config(
     process's liveliness tokens drop. connect_timeout_ms: how long `zenoh.open` waits for
     the connect endpoints; default -1 (forever) for a client, which cannot work without
     its router, and Zenoh's own for a peer (its open returns at once and connects later).
+    extra: more entries, path -> value (TLS and the ACL of a secure run: `fleet.wire.secure`).
     """
     if mode not in MODES:
         raise ValueError(f"mode {mode!r}: expected one of {', '.join(MODES)}")
@@ -217,6 +219,8 @@ def config(
         connect_timeout_ms = -1
     if connect_timeout_ms is not None:
         _set(conf, "connect/timeout_ms", int(connect_timeout_ms))
+    for path, value in (extra or {}).items():
+        _set(conf, path, value)
     return conf
 
 
@@ -407,11 +411,12 @@ class ZenohBus(Bus):
         self.close()
 
 
-def router(listen: Sequence[str], config_file: str | None = None, lease_ms: int = 1000) -> zenoh.Session:
-    """An open router-mode session listening on `listen`; the caller closes it."""
+def router(listen: Sequence[str], config_file: str | None = None, lease_ms: int = 1000, extra: Mapping[str, Any] | None = None) -> zenoh.Session:
+    """An open router-mode session listening on `listen` (extra: as in `config`); the caller closes it."""
     if not listen and config_file is None:
         raise ValueError("a router needs at least one listen endpoint")
-    return open_session(config("router", listen=listen, config_file=config_file, lease_ms=lease_ms), source=config_file or "--listen")
+    conf = config("router", listen=listen, config_file=config_file, lease_ms=lease_ms, extra=extra)
+    return open_session(conf, source=config_file or "--listen")
 
 
 def run_router(
@@ -422,6 +427,7 @@ def run_router(
     poll: float = 0.2,
     until_gone: str | None = None,
     ready: Callable[[], None] | None = None,
+    extra: Mapping[str, Any] | None = None,
 ) -> None:
     """Run a router until stop_event is set (`fleet router`); always closes the session.
 
@@ -431,7 +437,7 @@ def run_router(
     ready: called once the session is open (`fleet router` then says it is listening).
     Waits in short slices so that a signal handler raising in the main thread is honoured.
     """
-    session = router(listen, config_file, lease_ms)
+    session = router(listen, config_file, lease_ms, extra)
     if ready is not None:
         ready()
     watcher = None
