@@ -259,7 +259,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
     sc = load_or_exit(args.scenario, [])
     out = Path(args.output) if args.output and args.output != "-" else None
     try:
-        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer)
+        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer, secure=args.secure)
     except ValueError as exc:
         print(f"fleet: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -331,6 +331,7 @@ def parser() -> argparse.ArgumentParser:
     comp.add_argument("scenario")
     comp.add_argument("-o", "--output", metavar="FILE", help="where to write it (default: standard output)")
     comp.add_argument("--viewer", action="store_true", help="add the Rerun web viewer service (profile viz)")
+    comp.add_argument("--secure", action="store_true", help="mutual TLS and the ACL; certificates from ./certs as a volume (docs/security.md)")
     comp.set_defaults(func=cmd_compose)
     return ap
 

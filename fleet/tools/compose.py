@@ -169,9 +169,31 @@ def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
     return "".join(out)
 
 
-def render(scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False) -> str:
+CERTS_VOLUME = "${FLEET_CERTS:-./certs}:/certs:ro"
+
+
+def secure_variant(text: str, scenario_file: str, run: str, scen_dir: str, runs_dir: str) -> str:
+    """The same services as mutual-TLS clients of a router with the scenario's ACL (docs/security.md).
+
+    The certificates (`fleet certs ./certs --scenario ...`) are a read-only volume at /certs
+    in every container (FLEET_CERTS names another directory); the router's certificate
+    names the host ``router`` (its identity), which is the service's hostname.
+    """
+    router = (
+        "command: >-\n      fleet router --secure --certs /certs --listen tls/0.0.0.0:7447\n"
+        f"      --scenario /scenarios/${{FLEET_SCENARIO:-{scenario_file}}} --run ${{FLEET_RUN:-{run}}} --until-done ${{FLEET_RUN:-{run}}}\n"
+        f"    volumes:\n      - {scen_dir}:/scenarios:ro\n      - {CERTS_VOLUME}"
+    )
+    text = text.replace(f"command: fleet router --listen tcp/0.0.0.0:7447 --until-done ${{FLEET_RUN:-{run}}}", router)
+    text = text.replace("--mode client --connect tcp/router:7447", "--mode client --connect tls/router:7447 --certs /certs")
+    text = text.replace("  environment: &node-env\n", f"  volumes: [\"{CERTS_VOLUME}\"]   # a service with volumes of its own lists it again\n  environment: &node-env\n", 1)
+    text = text.replace(f"      - {runs_dir}:/runs\n", f"      - {runs_dir}:/runs\n      - {CERTS_VOLUME}\n", 1)
+    return text.replace("# Topology: a `fleet router` service", "# SECURE (fleet compose --secure): every link mutual TLS, the router enforces an ACL; first\n#   fleet certs ./certs --scenario SCENARIO   (docs/security.md)\n# Topology: a `fleet router` service", 1)
+
+
+def render(scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False, secure: bool = False) -> str:
     """The compose file's text. scenario_path: the scenario file; out_dir: where the compose
-    file will be (the paths in it are relative to that directory)."""
+    file will be (the paths in it are relative to that directory); secure: `secure_variant`."""
     scenario_path = Path(scenario_path)
     out_dir = Path(out_dir)
     scen_dir = _rel(scenario_path.parent, out_dir)
@@ -205,4 +227,5 @@ networks:
 """)
     if viewer:
         w("  viz-public: {}               # only the viz service, for its published ports\n")
-    return "".join(out)
+    text = "".join(out)
+    return secure_variant(text, scenario_path.name, run, scen_dir, runs_dir) if secure else text

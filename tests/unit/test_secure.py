@@ -65,3 +65,16 @@ def test_certs_name_each_identity_keep_keys_private_and_never_overwrite(tmp_path
 def test_client_tls_names_the_missing_file(tmp_path):
     with pytest.raises(secure.SecurityError, match=r"ca.crt: --certs: expected the CA certificate"):
         secure.client_tls(tmp_path, "leader")
+
+
+def test_compose_secure_variant_is_tls_everywhere():
+    from fleet.config import scenario as scenario_io
+    from fleet.tools import compose
+
+    path = "scenarios/paper-test-1.toml"
+    text = compose.render(path, scenario_io.load(path), ".", viewer=True, secure=True)
+    assert "tcp/" not in text
+    assert "fleet router --secure --certs /certs --listen tls/0.0.0.0:7447" in text
+    connects = [line for line in text.splitlines() if "--connect" in line and not line.lstrip().startswith("#")]
+    assert len(connects) == 6 and all("--connect tls/router:7447 --certs /certs" in line for line in connects)
+    assert text.count(compose.CERTS_VOLUME) == 3  # the shared anchor, and the two services with volumes of their own
