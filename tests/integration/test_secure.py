@@ -114,8 +114,11 @@ def run_key_of(pid: int) -> bytes:
 
 def forge(pki: Path, proc: subprocess.Popen, stop: threading.Event, ticks: list[int]) -> None:
     """Hold follower1's certificate and the run key; put signed lies on others' keys until stopped."""
-    assert wait_for(lambda: any("--secure" in cmdline(p) for p in children(proc.pid)), 60.0)
-    router_pid = next(p for p in children(proc.pid) if "--secure" in cmdline(p))
+    def is_router(pid: int) -> bool:  # a child between fork and exec still shows the launcher's command line
+        return " router --listen " in cmdline(pid) and "--run " in cmdline(pid)
+
+    assert wait_for(lambda: any(is_router(p) for p in children(proc.pid)), 60.0)
+    router_pid = next(p for p in children(proc.pid) if is_router(p))
     argv = cmdline(router_pid).split()
     endpoint, run = argv[argv.index("--listen") + 1], argv[argv.index("--run") + 1]
     keys = messages.Keys(run)
