@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fleet.core.params import Scenario
+from fleet.tools import security as secure_run
 from fleet.tools.fault_plan import FaultPlan
 from fleet.tools.supervisor import Child, Supervisor, node_argv
 from fleet.wire import messages
@@ -105,8 +106,13 @@ def run_memory(
         th.join(timeout=5.0)
     if viz_thread is not None:
         viz_thread.join(timeout=30.0)  # let it drain and write the recording's footer
-    # One OS process ran every node: metrics list it once.
-    result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname()}]
+    return close_memory_run(result, out_dir, plan, failures)
+
+
+def close_memory_run(result: dict, out_dir: Path | None, plan: FaultPlan, failures: list[BaseException]) -> dict:
+    """metrics.json of a memory run: one OS process ran every node, so it is listed once."""
+    result["nodes"] = [{"name": "fleet (memory bus)", "pid": os.getpid(), "host": socket.gethostname(), "identity": None}]
+    result["security"] = {"mode": "none"}  # one process: nothing crosses a network
     result["rejected"] = rundir.rejections(result.get("rejected", {}), {"launcher": plan.rejected})
     if failures:
         result["completed"], result["reason"] = False, f"a node failed: {failures[0]!r}"
@@ -121,20 +127,26 @@ def run_memory(
 
 
 def plan_children(
-    scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer"
+    scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer",
+    certs: Path | None = None,
 ) -> tuple[list[Child], list[str]]:
     """The processes of a run on this machine, and the bus options of the other nodes.
 
     peer: the simulator listens and every other node connects to it as a peer (they then
     link to one another directly); router: a `fleet router` listens and every node is its
     client, so a publication leaves each process once and the router fans it out.
+    certs: a secure run (router topology only): the router listens on TLS with the run's
+    ACL, and every node connects to it with its own certificate from this directory.
     """
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tls/localhost:{port}" if certs is not None else f"tcp/127.0.0.1:{port}"
     sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
     children: list[Child] = []
     if topology == "router":
-        children.append(Child("router", node_argv("fleet.tools.cli", "router", "--listen", endpoint), critical=True))
-        bus_args = ["--connect", endpoint, "--mode", "client"]
+        argv = node_argv("fleet.tools.cli", "router", "--listen", endpoint)
+        if certs is not None:
+            argv += ["--secure", "--certs", str(certs), "--scenario", str(scenario_path), "--run", run_name]
+        children.append(Child("router", argv, critical=True))
+        bus_args = ["--connect", endpoint, "--mode", "client"] + (["--certs", str(certs)] if certs is not None else [])
         sim_args += bus_args
     else:
         bus_args = ["--connect", endpoint]
@@ -157,8 +169,12 @@ def run_zenoh(
     startup_timeout: float = 60.0,
     extra_children: list[Child] | None = None,
     topology: str = "peer",
+    certs: Path | None = None,
 ) -> dict:
     """Run every node as its own OS process over Zenoh on this machine; return metrics.
+
+    certs: a `fleet certs` directory: a secure run (`fleet.tools.security.plan`), every
+    node a TLS client of the router, which enforces the ACL; None: plain TCP.
 
     Waits for the nodes on their liveliness tokens; stops every child on completion, on
     Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
@@ -173,22 +189,15 @@ def run_zenoh(
     scenario_file.write_text(scenario.text)
     port = zenoh_bus.free_port()
     meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
-    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology)
+    security, sup_conf = secure_run.plan(scenario, certs, port)
+    if certs is not None:
+        topology = "router"
+    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs)
     agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
     children += [Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *agent_args[v.id])) for v in scenario.vessels]
     children += extra_children or []
-    viz_child = None
-    if viz != "none":
-        from fleet.viewer import node as viz_node
-        from fleet.viewer import sinks as viz_sinks
-
-        viz_args = ["--viewer", viz, "--out", str(out_dir), *common]
-        if viz == "web":
-            grpc_port, web_port = viz_sinks.free_port(), viz_sinks.free_port()
-            viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
-            print(f"fleet: web viewer at {viz_sinks.web_url(web_port, grpc_port)}", file=sys.stderr)
-        viz_child = Child(viz_node.NAME, node_argv("fleet.viewer", *viz_args), optional=True)
-        children.append(viz_child)
+    viz_child = viewer_child(viz, out_dir, common)
+    children += [viz_child] if viz_child is not None else []
     env = dict(os.environ)
     env["FLEET_RUN_KEY"] = secrets.token_hex(32)  # this run's key: its nodes sign and check every message
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).resolve().parent.parent), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
@@ -197,15 +206,31 @@ def run_zenoh(
     plan = FaultPlan(scenario.faults, scenario.run.control_interval)
     try:
         with Supervisor(children, env, out_dir / "logs", agent_args, plan) as sup:
-            sup.run(zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
+            sup.run(sup_conf or zenoh_bus.config(connect=[f"tcp/127.0.0.1:{port}"]), keys, holders, startup_timeout, progress, scenario.run.duration)
     except BaseException as exc:  # every child has stopped: close what the run left on disk
         rundir.close_partial(out_dir, scenario, rundir.reason_of(exc), meta)
         collect_metrics(out_dir, children, time.monotonic(), plan)
         raise
     result = collect_metrics(out_dir, children, sup.started, plan)
+    result = secure_run.record(out_dir, result, security)
     if progress is not None:
         progress(result["sim_time"], scenario.run.duration)
     return result
+
+
+def viewer_child(viz: str, out_dir: Path, common: list[str]) -> Child | None:
+    """The viewer's process for `--viewer` (none: no viewer); a web viewer's address is printed."""
+    if viz == "none":
+        return None
+    from fleet.viewer import node as viz_node
+    from fleet.viewer import sinks as viz_sinks
+
+    viz_args = ["--viewer", viz, "--out", str(out_dir), *common]
+    if viz == "web":
+        grpc_port, web_port = viz_sinks.free_port(), viz_sinks.free_port()
+        viz_args += ["--viewer-port", str(grpc_port), "--web-port", str(web_port)]
+        print(f"fleet: web viewer at {viz_sinks.web_url(web_port, grpc_port)}", file=sys.stderr)
+    return Child(viz_node.NAME, node_argv("fleet.viewer", *viz_args), optional=True)
 
 
 def liveliness_holders(keys: messages.Keys, children: list[Child], vessels: list[str], viz_child: Child | None) -> dict[str, Child]:
