@@ -65,6 +65,23 @@ def test_a_killed_simulator_leaves_its_rows_and_the_launcher_closes_metrics(tmp_
     assert metrics["recovered_from"] == ["timeseries.csv", "timing.csv", "events.jsonl"]
 
 
+@pytest.mark.parametrize(
+    ("node", "topology"),
+    [("world_sim.obstacle_main", "peer"), ("fleet.tools.cli router", "router")],
+    ids=["obstacle-gen", "router"],
+)
+def test_a_killed_generator_or_router_leaves_the_rows_so_far(tmp_path, node, topology):
+    # the run cannot go on without them; it must end, and what it had must be on disk
+    proc, out = start(tmp_path, "--topology", topology)
+    victim = [pid for pid in children(proc.pid) if node in Path(f"/proc/{pid}/cmdline").read_text().replace("\0", " ")]
+    assert victim, node
+    os.kill(victim[0], signal.SIGKILL)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 1, stderr
+    assert "Traceback" not in stderr
+    assert_partial(out, "")
+
+
 def test_a_forged_command_over_zenoh_is_rejected(tmp_path):
     from fleet.wire.zenoh_bus import ZenohBus, config
 
