@@ -117,6 +117,20 @@ def peer_view(report: Report | None, contact: Contact | None, now: float, c: Con
     return "none", None, None
 
 
+def held(contact: Contact, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """The track of a hull whose agent is gone: where its radar contact is now, for the horizon.
+
+    It replaces both the peer's last plan and its constant-velocity contact. No agent commands it, so its thruster winds down once its last command times out
+    (`command_timeout`) and it stops, a few tens of metres on, not the speed * horizon
+    (135 m at 9 m/s) that constant velocity puts it. Seen at constant velocity, a follower
+    astern of a peer just cut off ran up to the slowing hull, stopped 17 m off pointing at
+    it, and its lag held the leader back (eq. 19) until the peer returned: goals 0/3 in
+    paper Test one after a 120 s loss at t = 80 s (tests/scenario/test_faults.py).
+    """
+    here = np.array([contact.x, contact.y])
+    return np.array([0.0, horizon]), np.stack([here, here])
+
+
 @dataclass(frozen=True)
 class LeaderView:
     """The leader as a follower knows it: now, and where it will be one horizon ahead."""
@@ -311,6 +325,10 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     for pid in sorted(set(snap.reports) | set(snap.contacts)):
         mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
         modes[pid] = mode
+        contact = snap.contacts.get(pid)
+        gone = bool(snap.live) and pid not in snap.live
+        if gone and contact is not None:
+            times, track = held(contact, c.horizon)  # its last plan is no one's any more
         # The paper's leader leaves internal collision avoidance to its followers; a hull
         # whose agent is gone follows nobody, so the leader avoids it like any obstacle.
         if snap.role == "leader" and pid in snap.live:
@@ -318,8 +336,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         radius = p.length / 2.0 + c.peer_margin
         if times is not None and track is not None:
             peers.append(Peer(pid, times, track, radius))
-        contact = snap.contacts.get(pid)
-        if mode == "stale" and contact is not None:
+        if mode == "stale" and contact is not None and not gone:
             # A stale plan may be wrong (the peer may have stopped): its radar contact, at
             # constant velocity, is avoided as well.
             _, ctimes, ctrack = peer_view(None, contact, snap.t, c, pilot.interval)

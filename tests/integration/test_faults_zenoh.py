@@ -17,8 +17,8 @@ TEST_ONE = ROOT / "scenarios" / "paper-test-1.toml"
 FLEET = Path(sys.executable).parent / "fleet"
 
 
-def run_zenoh(out: Path, *overrides: str) -> dict:
-    args = [str(FLEET), "run", str(TEST_ONE), "--out", str(out)]
+def run_zenoh(out: Path, *overrides: str, realtime: str | None = None) -> dict:
+    args = [str(FLEET), "run", str(TEST_ONE), "--out", str(out)] + (["--realtime", realtime] if realtime else [])
     for o in overrides:
         args += ["--set", o]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
@@ -58,3 +58,19 @@ def test_leader_killed_over_zenoh(tmp_path):
     change = [e for e in result["events"] if e["kind"] == "leader_change"]
     assert change[0]["vessel"] == "follower1" and change[0]["t"] - 150.0 <= 3.0
     assert result["vessels"]["follower1"]["reached_goal"] and result["vessels"]["follower2"]["reached_goal"]
+
+
+def test_a_follower_cut_off_for_30_s_at_4x_realtime_rejoins_and_all_arrive(tmp_path):
+    """Issue 13, item 5: SIGSTOP for 30 s of wall clock (120 s simulated) at 4x realtime.
+
+    The agents keep acting on what has arrived (no barrier); the lease drops follower1's
+    token, the others see its hull as a radar contact, and when it thaws it rejoins.
+    Before the fix: 0/3 goals (follower2 stalled beside the hull, the leader waited for it).
+    """
+    result = run_zenoh(tmp_path / "z", 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=120.0}]', realtime="4")
+    assert result["collisions"] == []
+    assert {v: r["reached_goal"] for v, r in result["vessels"].items()} == dict.fromkeys(result["vessels"], True)
+    assert [e["vessel"] for e in result["events"] if e["kind"] == "agent_lost"] == ["follower1"]
+    assert result["vessels"]["follower1"]["rejoins"] == 1
+    # its reports are heard again after the cut: 80 before it, and most of the ticks after
+    assert result["comms"]["links"]["follower1->leader"]["delivered"] > 80 + 100

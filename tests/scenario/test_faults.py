@@ -6,6 +6,9 @@ from .test_outcomes import assert_safe_and_arrived
 
 KILL_F2 = 'faults=[{vessel="follower2", kind="kill", at=100.0}]'
 PAUSE_F1 = 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=20.0}]'
+# follower1 frozen for 120 s (30 s of wall clock at 4x realtime) just as it runs ahead of
+# follower2 into the field: its hull winds down in follower2's path
+CUT_F1 = 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=120.0}]'
 RESTART_F1 = 'faults=[{vessel="follower1", kind="restart", at=80.0, duration=20.0}]'
 KILL_LEADER = 'faults=[{vessel="leader", kind="kill", at=150.0}]'
 PARTITION_F2 = 'comms.partitions=[{vessels=["follower2"], start=60.0, end=100.0}]'
@@ -54,6 +57,16 @@ def test_a_paused_follower_rejoins(run_scenario):
     assert_safe_and_arrived(result)
     assert [e["fault"] for e in events(result, "fault")] == ["pause", "resume"]
     assert result["vessels"]["follower1"]["rejoins"] == 1
+
+
+def test_survivors_pass_the_hull_of_a_follower_cut_off_for_120_s(run_scenario):
+    # Before: follower2 ran up to the slowing hull, predicted at constant velocity, stopped
+    # 17 m off pointing at it, and held the leader back (eq. 19): goals 0/3 at t = 400 s.
+    result, _ = run_scenario("paper-test-1", CUT_F1)
+    assert_safe_and_arrived(result)
+    assert result["vessels"]["follower1"]["rejoins"] == 1
+    # heard again after the cut: 80 ticks before it, and more than 100 of the 160-odd after
+    assert result["comms"]["links"]["follower1->leader"]["delivered"] > 80 + 100
 
 
 def test_a_restarted_follower_rejoins_from_the_simulated_state(run_scenario):
