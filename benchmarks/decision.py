@@ -64,8 +64,11 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
     return states, obstacles, peers
 
 
-def worker(step: float, decisions: int, warmup: int) -> dict:
-    """Time decisions at one prediction step in this process; return the numbers."""
+def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> dict:
+    """Time decisions at one prediction step in this process; return the numbers.
+
+    follower: a follower's decision instead ("track"): a slot track for f5, which also adds
+    the slower held thrust levels, from 4000 r/min (the largest set, 132 candidates)."""
     t_start = time.perf_counter()
     import numpy as np
 
@@ -80,23 +83,25 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
     c = dataclasses.replace(Controller(), prediction_step=step)
     states, obstacles, peers = scenario()
     target = np.array([1500.0, 0.0])
-    last = (0.0, 3000.0)
+    last = (0.0, 4000.0) if follower else (0.0, 3000.0)
+    steps = int(round(c.horizon / step))
+    ref = np.c_[np.linspace(0.0, 9.5 * c.horizon, steps + 1), np.full(steps + 1, 20.0)] if follower else None
 
     t0 = time.perf_counter()
-    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0)
+    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref)
     t_first = time.perf_counter() - t0
     t1 = time.perf_counter()
-    decide(states[0], last, target, obstacles, peers, p, c, 1.0)
+    decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref)
     t_second = time.perf_counter() - t1
 
     for i in range(warmup):
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref)
     samples = np.empty(decisions)
     cpu = np.empty(decisions)  # this thread's CPU time: what the decision costs without preemption
     for i in range(decisions):
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref)
         samples[i] = time.perf_counter() - t0
         cpu[i] = time.thread_time() - c0
 
@@ -107,7 +112,7 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
         coarse = rollout(x0, cmds, p, c.horizon, step)[:, -1]
         error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
     return {
-        "backend": "numba" if kernels.AVAILABLE else "numpy",
+        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else ""),
         "step": step,
         "candidates": first.candidates,
         "median_ms": float(np.median(samples)) * 1e3,
@@ -122,13 +127,13 @@ def worker(step: float, decisions: int, warmup: int) -> dict:
     }
 
 
-def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str) -> dict:
+def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False) -> dict:
     """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
     env.pop("FLEET_NO_NUMBA", None)
     if not numba:
         env["FLEET_NO_NUMBA"] = "1"
-    cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
+    cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)] + (["--follower"] if follower else [])
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -144,11 +149,11 @@ def main(decisions: int, warmup: int) -> int:
             cold = spawn(step, True, decisions, warmup, step_cache)
             warm = spawn(step, True, decisions, warmup, step_cache)
             plain = spawn(step, False, decisions, warmup, step_cache)
-            rows += [warm, plain]
+            rows += [warm, plain, spawn(step, True, decisions, warmup, step_cache, True), spawn(step, False, decisions, warmup, step_cache, True)]
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
     print(
-        f"{rows[0]['candidates']} candidates, 15 s horizon, 30 obstacles (3 moving), 2 peers; "
+        f"{rows[0]['candidates']} candidates ({rows[2]['candidates']} in the follower rows: slot track and slower levels), 15 s horizon, 30 obstacles (3 moving), 2 peers; "
         f"{decisions} decisions after {warmup} warm-up, one process per row, pinned to CPU 0. "
         f"Load average {load[0]:.2f} before, {os.getloadavg()[0]:.2f} after: wall-clock times "
         "include preemption by other processes on CPU 0, CPU times do not.\n"
@@ -175,9 +180,10 @@ if __name__ == "__main__":
     parser.add_argument("--decisions", type=int, default=2000)
     parser.add_argument("--warmup", type=int, default=100)
     parser.add_argument("--worker", type=float, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--follower", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
         os.sched_setaffinity(0, {0})
-        print(json.dumps(worker(args.worker, args.decisions, args.warmup)))
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower)))
         sys.exit(0)
     sys.exit(main(args.decisions, args.warmup))

@@ -24,7 +24,7 @@ from fleet.core.params import PD, Slot
 
 __all__ = [
     "PDState", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
-    "leader_rpm_limit", "leader_wait_rpm", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
+    "leader_rpm_limit", "leader_wait_rpm", "line_distance", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
 ]
 
 
@@ -70,21 +70,40 @@ def sub_target(
     hazard: float,
     correction: np.ndarray,
     spacing: float,
+    line: float | None = None,
 ) -> np.ndarray:
     """The follower's sub-target P_sub (eq. 15-18): (2,) m.
 
     d_track = V_L * horizon keeps the sub-target ahead of the slot; the deformation applies
     to d cos(beta) only (docs/paper-notes.md, eq. 17-18: scaling the tracking distance too pushes follower 2 ahead
-    of the leader); `spacing` is eq. 18's fixed distance d_i.
+    of the leader); `spacing` is eq. 18's fixed distance d_i. `line`: m astern this slot
+    takes when the formation is a line (B = 0), or None for `along_factor`'s form; the
+    along-track distance then moves from d cos(beta) at B = 1 to max(d cos(beta), line).
     """
     i, j = frame(course)
     b = float(np.clip(hazard, 0.0, 1.0))
     along = slot.distance * np.cos(slot.angle)
-    if slot.priority >= 2:
+    if slot.priority >= 2 and line is not None:
+        along = b * along + (1.0 - b) * (max(along, line) + spacing)
+    elif slot.priority >= 2:
         along = along_factor(slot.priority, b) * along + (1.0 - b) * spacing
     d_si = along - speed * horizon + correction[0]
     d_sj = b * slot.distance * np.sin(slot.angle) + correction[1]
     return leader - (d_si * i + d_sj * j)
+
+
+def line_distance(slot: Slot, fleet_slots: tuple[Slot, ...]) -> float:
+    """How far astern a follower sails when the formation is a line (B = 0), m.
+
+    Eq. 17's (k - B)/(k - 1) d cos(beta) puts follower k at k d cos(beta): right when every
+    slot has the same d (the paper's three vessels), but a slot that is already far astern
+    (a V of nine, d up to 350 m) would go k times as far: 1716 m for fleet-10's f08, whose
+    sub-target then lies far behind the field. The line's spacing is instead the
+    smallest along-track slot distance of the fleet, and follower k takes rank k in it.
+    """
+    alongs = [s.distance * np.cos(s.angle) for s in fleet_slots if s.distance * np.cos(s.angle) > 1.0]
+    unit = min(alongs) if alongs else slot.distance * np.cos(slot.angle)
+    return float(slot.priority * unit)
 
 
 def hazard(clearance: float, d_r: float) -> float:

@@ -101,6 +101,12 @@ class Pilot:
         limit = lead.max_rpm if lead.max_rpm is not None else lead.model.max_rpm
         return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit)
 
+    def line(self, slot: Slot) -> float | None:
+        """How far astern `slot` sails in a line (B = 0), m; None for the paper's eq. 17."""
+        if self.controller.formation != "track":
+            return None
+        return formation.line_distance(slot, tuple(v.slot for v in self.fleet if v.slot is not None))
+
 
 def peer_view(report: Report | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
     """How a peer is known, with its predicted track relative to now: mode, times (J,), track (J, 2)."""
@@ -183,7 +189,7 @@ def slot_track(pilot: Pilot, snap: Snapshot, b: float, at: np.ndarray) -> np.nda
     out = np.empty((len(at), 2))
     for k, (pos, course) in enumerate(zip(*lead, strict=True)):
         before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t + at[k], c)
-        a, z = (formation.sub_target(pos, course, 0.0, s, c.horizon, b, np.zeros(2), c.deform_spacing) for s in (before, after))
+        a, z = (formation.sub_target(pos, course, 0.0, s, c.horizon, b, np.zeros(2), c.deform_spacing, pilot.line(s)) for s in (before, after))
         out[k] = formation.transition(a, z, snap.t + at[k], t1, t2, formation.stagger(course, after, c))
     return out
 
@@ -243,7 +249,7 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
     before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t, c)
 
     def place(slot: Slot, b: float, corr: np.ndarray) -> np.ndarray:
-        return formation.sub_target(est.ahead, est.ahead_course, 0.0, slot, c.horizon, b, corr, c.deform_spacing)
+        return formation.sub_target(est.ahead, est.ahead_course, 0.0, slot, c.horizon, b, corr, c.deform_spacing, pilot.line(slot))
 
     desired = formation.transition(
         formation.slot_position(est.position, est.course, before),

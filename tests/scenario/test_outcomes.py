@@ -97,3 +97,11 @@ def test_test_three_followers_take_the_leaders_gap(run_scenario):
     # issue 10: follower 1 missed the gap and arrived at 379 s (paper 261 s); measured 225 s
     result, _ = run_scenario("paper-test-3")
     assert max(v["time_to_goal"] for v in result["vessels"].values()) <= 290.0
+
+
+def test_fleet_ten_reaches_every_goal(run_scenario):
+    # issue 10: with eq. 17's k d cos(beta), f08 (280 m, priority 8) was sent 1716 m astern
+    # in the field and did not arrive in 400 s; with the line at the fleet's smallest
+    # spacing every vessel arrives (measured: last at 355 s, least clearance 28 m)
+    result, _ = run_scenario("fleet-10")
+    assert_safe_and_arrived(result)

@@ -117,6 +117,25 @@ def test_deformation_contracts_the_formation_to_a_line():
     assert_allclose(t2, [0.0, -157.658], atol=1e-3)
 
 
+def test_a_large_v_contracts_to_a_line_at_the_fleets_smallest_spacing():
+    # fleet-10: slots 70 .. 350 m at +-40 deg; the line's unit is 70 cos40 = 53.62 m, so f08
+    # (280 m, priority 8) goes to 8 * 53.62 = 428.99 m astern (+ d_i 20 m) at B = 0, not
+    # eq. 17's 8 * 280 cos40 = 1716 m; at B = 1 it keeps 280 cos40 = 214.49 m
+    slots = tuple(Slot(70.0 * (1 + k // 2), math.radians(40.0 if k % 2 == 0 else -40.0), k + 1) for k in range(9))
+    f08 = slots[7]
+    line = formation.line_distance(f08, slots)
+    assert line == pytest.approx(428.99, abs=0.01)
+    lead = np.array([0.0, 0.0])
+    at_zero = formation.sub_target(lead, math.pi / 2, 0.0, f08, 15.0, 0.0, np.zeros(2), 20.0, line)
+    at_one = formation.sub_target(lead, math.pi / 2, 0.0, f08, 15.0, 1.0, np.zeros(2), 20.0, line)
+    assert_allclose(at_zero, [0.0, -448.99], atol=0.01)
+    assert at_one[1] == pytest.approx(-214.49, abs=0.01)
+    # the paper's equal slots: the same as eq. 17 (2 d cos(beta) + d_i for priority 2)
+    s1, s2 = Slot(120.0, math.radians(55.0), 1), Slot(120.0, math.radians(-55.0), 2)
+    t2 = formation.sub_target(lead, math.pi / 2, 0.0, s2, 15.0, 0.0, np.zeros(2), 20.0, formation.line_distance(s2, (s1, s2)))
+    assert_allclose(t2, [0.0, -157.658], atol=1e-3)
+
+
 def test_along_factor_agrees_with_the_paper_for_priorities_1_and_2():
     for b in (0.0, 0.3, 1.0):
         assert formation.along_factor(1, b) == 1.0
