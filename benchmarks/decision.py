@@ -68,7 +68,7 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> 
     """Time decisions at one prediction step in this process; return the numbers.
 
     follower: a follower's decision instead ("track"): a slot track for f5, which also adds
-    the slower held thrust levels, from 4000 r/min (the largest set, 132 candidates)."""
+    the slower held thrust levels, from 4000 r/min: 55 of eq. 5-7 (the top of the thrust axis) plus 33 slower, 88 candidates."""
     t_start = time.perf_counter()
     import numpy as np
 
