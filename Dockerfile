@@ -39,13 +39,13 @@ ENV PATH=/opt/venv/bin:/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/
     PIP_NO_INDEX=1 \
     NUMBA_CACHE_DIR=/var/cache/fleet/numba
 
-# --- deps: a venv with the node runtime (zenoh, numpy, msgpack, numba) ---------------------
+# --- deps: a venv with the node runtime (zenoh, numpy, msgpack, numba, cryptography) -------
 # With ./wheelhouse (scripts/build-wheelhouse, `make images`): offline, pinned. Without it (a
 # bare clone on a machine with a registry: `docker compose up --build`): from the package
 # index. The glob makes the COPY work when wheelhouse/ does not exist (pyproject.toml is
 # always there, so the source list is never empty).
 FROM base AS deps
-ARG NODE_REQS="eclipse-zenoh>=1.10,<1.11 numpy>=1.26 msgpack>=1.0 numba>=0.60"
+ARG NODE_REQS="eclipse-zenoh>=1.10,<1.11 numpy>=1.26 msgpack>=1.0 numba>=0.60 cryptography>=42"
 COPY pyproject.toml wheelhous[e] /wheelhouse/
 RUN set -eu; python3 -m venv /opt/venv; \
     if [ -f /wheelhouse/requirements-node.txt ]; then \
@@ -54,7 +54,7 @@ RUN set -eu; python3 -m venv /opt/venv; \
         echo "no wheelhouse: installing from the package index"; \
         env -u PIP_NO_INDEX /opt/venv/bin/pip install -q $NODE_REQS; \
     fi; \
-    /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__)"; \
+    /opt/venv/bin/python -c "import zenoh, numpy, msgpack, numba, cryptography; print('deps ok: numba', numba.__version__, 'numpy', numpy.__version__, 'cryptography', cryptography.__version__)"; \
     find /opt/venv/lib/python3*/site-packages/numpy /opt/venv/lib/python3*/site-packages/numba \
          -depth -type d -name tests -exec rm -rf {} +
 

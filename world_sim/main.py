@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fleet.config import scenario as scenario_io
 from fleet.runtime import shell
+from fleet.wire import secure
 from world_sim import sim_node
 
 DESCRIPTION = """The world simulator of a fleet run: plant physics, the clock, collisions, the run directory.
@@ -39,6 +40,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         sc = scenario_io.load(args.scenario, args.set)
         run = args.run or sc.run.name
         meta = {"bus": "zenoh", "clock": "realtime" if args.realtime else "lockstep"} | json.loads(args.meta)
+        if args.certs:  # a TLS client of a secure router (checked by open_bus): say so in metrics.json
+            meta["security"] = secure.record(args.certs, [v.id for v in sc.vessels], ", ".join(args.connect), run)
         with shell.open_bus(sim_node.NAME, args) as bus:
             sim = sim_node.Simulator(bus, sc, run, Path(args.out), realtime=args.realtime, startup_timeout=args.startup_timeout, meta=meta)
             sim.run()

@@ -21,6 +21,7 @@ import numpy as np
 
 from fleet.core import metrics
 from fleet.core.params import Scenario
+from fleet.wire import secure
 from world_sim.world import Truth
 
 
@@ -58,6 +59,10 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
     }
     if extra.get("reason") is not None:
         result["reason"] = extra["reason"]
+    if "security" in meta:  # a secure run: each node ran as its certificate's identity
+        tls = meta["security"].get("mode") != "none"
+        result["nodes"] = [n | {"identity": secure.identity_of(n["name"]) if tls else None} for n in result["nodes"]]
+        result["security"] = meta["security"]
     return result
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -262,7 +263,9 @@ def cmd_compose(args: argparse.Namespace) -> int:
     sc = load_or_exit(args.scenario, [])
     out = Path(args.output) if args.output and args.output != "-" else None
     try:
-        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer, secure=args.secure)
+        # A secure file runs its nodes as this user, who is meant to own the 0600 keys of `fleet certs`.
+        user = (os.getuid(), os.getgid())
+        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer, secure=args.secure, user=user)
     except ValueError as exc:
         print(f"fleet: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -270,6 +273,8 @@ def cmd_compose(args: argparse.Namespace) -> int:
         sys.stdout.write(text)
     else:
         out.write_text(text)
+        if args.secure:  # made now, by its owner: one that Docker makes for the volume is root's, and a node runs as this user
+            (out.parent / "runs" / "compose").mkdir(parents=True, exist_ok=True)
         print(f"{out}: {len(sc.vessels)} vessel services; run it with docker compose -f {out} up", file=sys.stderr)
     return EXIT_OK
 
@@ -316,7 +321,7 @@ def parser() -> argparse.ArgumentParser:
     router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")
     router.add_argument("--zenoh-config", metavar="FILE")
-    router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone")
+    router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone (for 3 s)")
     router.add_argument("--secure", action="store_true", help="mutual TLS only, and an ACL made from --scenario (default listen tls/0.0.0.0:7447)")
     router.add_argument("--certs", metavar="DIR", help="with --secure: a `fleet certs` directory holding router.crt, router.key, ca.crt")
     router.add_argument("--scenario", metavar="FILE", help="with --secure: the scenario whose vessels the ACL names")

@@ -172,12 +172,15 @@ def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
 CERTS_VOLUME = "${FLEET_CERTS:-./certs}:/certs:ro"
 
 
-def secure_variant(text: str, scenario_file: str, run: str, scen_dir: str, runs_dir: str) -> str:
+def secure_variant(text: str, scenario_file: str, run: str, scen_dir: str, runs_dir: str, user: tuple[int, int] = (0, 0)) -> str:
     """The same services as mutual-TLS clients of a router with the scenario's ACL (docs/security.md).
 
     The certificates (`fleet certs ./certs --scenario ...`) are a read-only volume at /certs
     in every container (FLEET_CERTS names another directory); the router's certificate
-    names the host ``router`` (its identity), which is the service's hostname.
+    names the host ``router`` (its identity), which is the service's hostname. Every node
+    runs as `user` (uid, gid; FLEET_UID / FLEET_GID override it): the owner of the private
+    keys, which `fleet certs` writes 0600, so that they stay unreadable to anyone else and
+    a node still reads its own (docs/deploy.md, "A secure compose run").
     """
     router = (
         "command: >-\n      fleet router --secure --certs /certs --listen tls/0.0.0.0:7447\n"
@@ -186,14 +189,23 @@ def secure_variant(text: str, scenario_file: str, run: str, scen_dir: str, runs_
     )
     text = text.replace(f"command: fleet router --listen tcp/0.0.0.0:7447 --until-done ${{FLEET_RUN:-{run}}}", router)
     text = text.replace("--mode client --connect tcp/router:7447", "--mode client --connect tls/router:7447 --certs /certs")
-    text = text.replace("  environment: &node-env\n", f"  volumes: [\"{CERTS_VOLUME}\"]   # a service with volumes of its own lists it again\n  environment: &node-env\n", 1)
+    text = text.replace(
+        "  environment: &node-env\n",
+        f"  volumes: [\"{CERTS_VOLUME}\"]   # a service with volumes of its own lists it again\n"
+        f"  user: \"${{FLEET_UID:-{user[0]}}}:${{FLEET_GID:-{user[1]}}}\"   # the keys' owner: they are 0600 (docs/deploy.md)\n"
+        "  environment: &node-env\n",
+        1,
+    )
     text = text.replace(f"      - {runs_dir}:/runs\n", f"      - {runs_dir}:/runs\n      - {CERTS_VOLUME}\n", 1)
     return text.replace("# Topology: a `fleet router` service", "# SECURE (fleet compose --secure): every link mutual TLS, the router enforces an ACL; first\n#   fleet certs ./certs --scenario SCENARIO   (docs/security.md)\n# Topology: a `fleet router` service", 1)
 
 
-def render(scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False, secure: bool = False) -> str:
+def render(
+    scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False, secure: bool = False, user: tuple[int, int] = (0, 0)
+) -> str:
     """The compose file's text. scenario_path: the scenario file; out_dir: where the compose
-    file will be (the paths in it are relative to that directory); secure: `secure_variant`."""
+    file will be (the paths in it are relative to that directory); secure: `secure_variant`,
+    its nodes running as `user` (uid, gid) by default."""
     scenario_path = Path(scenario_path)
     out_dir = Path(out_dir)
     scen_dir = _rel(scenario_path.parent, out_dir)
@@ -228,4 +240,4 @@ networks:
     if viewer:
         w("  viz-public: {}               # only the viz service, for its published ports\n")
     text = "".join(out)
-    return secure_variant(text, scenario_path.name, run, scen_dir, runs_dir) if secure else text
+    return secure_variant(text, scenario_path.name, run, scen_dir, runs_dir, user) if secure else text

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -29,15 +28,7 @@ def plan(scenario: Scenario, certs: Path | None, port: int) -> tuple[dict[str, A
             secure.client_tls(certs, identity)
     endpoint = f"tls/localhost:{port}"
     conf = zenoh_bus.config("client", connect=[endpoint], extra=secure.client_tls(certs, secure.LAUNCHER))
-    rules = secure.acl(vessels)
-    record = {
-        "mode": "tls+acl",
-        "router": endpoint,
-        "mtls": True,
-        "certs": str(certs),
-        "ca_sha256": hashlib.sha256((certs / secure.CA_CERT).read_bytes()).hexdigest(),
-        "acl": {"default_permission": rules["default_permission"], "rules": len(rules["rules"]), "subjects": len(rules["subjects"])},
-    }
+    record = secure.record(certs, vessels, endpoint)
     return record, conf
 
 

@@ -22,6 +22,7 @@ applies them.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -140,4 +141,23 @@ def acl(vessels: Sequence[str], run: str = "*") -> dict[str, Any]:
         "rules": rules,
         "subjects": [{"id": i, "cert_common_names": [i]} for i in members],
         "policies": policies,
+    }
+
+
+def record(certs: str | Path, vessels: Sequence[str], router: str, run: str = "*") -> dict[str, Any]:
+    """metrics.json ``security`` of a secure run: its router endpoint, its CA's fingerprint and the size of the router's ACL.
+
+    The ACL is the one `acl` makes for the same vessels and run, which is what a `fleet router
+    --secure` with that scenario enforces; a node's stats only arrive through it under
+    the node's own identity (`own_rules`), so the ``identity`` of each node recorded beside it
+    is the certificate it connected with.
+    """
+    rules = acl(vessels, run)
+    return {
+        "mode": "tls+acl",
+        "router": router,
+        "mtls": True,
+        "certs": str(certs),
+        "ca_sha256": hashlib.sha256((Path(certs) / CA_CERT).read_bytes()).hexdigest(),
+        "acl": {"default_permission": rules["default_permission"], "rules": len(rules["rules"]), "subjects": len(rules["subjects"])},
     }

@@ -428,11 +428,15 @@ def run_router(
     until_gone: str | None = None,
     ready: Callable[[], None] | None = None,
     extra: Mapping[str, Any] | None = None,
+    gone_grace: float = 3.0,
 ) -> None:
     """Run a router until stop_event is set (`fleet router`); always closes the session.
 
     until_gone: a liveliness key expression; the router also stops once a token matching
-    it has appeared and gone (`fleet router --until-done RUN`: when the run's simulator ends).
+    it has appeared and stayed gone for `gone_grace` s (`fleet router --until-done RUN`: when
+    the run's simulator ends). The grace is for a simulator starved past its lease on a
+    loaded machine: its session is dropped and its token goes, then it reconnects and the
+    token comes back; a router that left at once took every node's only link with it.
 
     ready: called once the session is open (`fleet router` then says it is listening).
     Waits in short slices so that a signal handler raising in the main thread is honoured.
@@ -442,18 +446,20 @@ def run_router(
         ready()
     watcher = None
     try:
+        seen, gone_at = threading.Event(), [float("inf")]  # monotonic time the watched token went; inf: it is there
         if until_gone:
-            seen = threading.Event()
 
             def on_change(sample: zenoh.Sample) -> None:
                 if sample.kind == zenoh.SampleKind.PUT:
                     seen.set()
+                    gone_at[0] = float("inf")
                 elif seen.is_set():
-                    stop_event.set()  # the node it was waiting for has come and gone
+                    gone_at[0] = time.monotonic()
 
             watcher = session.liveliness().declare_subscriber(until_gone, on_change, history=True)
         while not stop_event.wait(poll):
-            pass
+            if time.monotonic() - gone_at[0] >= gone_grace:
+                stop_event.set()  # the node it was waiting for has come and gone
     finally:
         if watcher is not None:
             watcher.undeclare()

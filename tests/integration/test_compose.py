@@ -70,12 +70,13 @@ def test_make_images_is_idempotent(images: None) -> None:
         assert re.search(rf"make-images: {step}: .*(current|using) .*in 0 s", proc.stderr), proc.stderr
 
 
-def compose_up(cmd: list[str], file: Path, run: str, timeout: float = 330) -> dict:
+def compose_up(cmd: list[str], file: Path, run: str, timeout: float = 330, env: dict[str, str] | None = None) -> dict:
     """`<cmd> -f FILE up` in the foreground (it returns when every node has exited), then
-    `down`; return the run's metrics.json (FILE's directory/runs/compose/RUN/)."""
+    `down`; return the run's metrics.json (FILE's directory/runs/compose/RUN/). env: more
+    variables for the compose file."""
     project = f"fleettest{os.getpid()}{run[-6:]}".replace("-", "")
     base = [*cmd, "-p", project, "-f", str(file)]
-    env = os.environ | {"FLEET_RUN": run}
+    env = os.environ | (env or {}) | {"FLEET_RUN": run}
     try:
         proc = subprocess.run([*base, "up", "--no-build"], cwd=file.parent, env=env, capture_output=True, text=True, timeout=timeout)
         assert proc.returncode == 0, f"{' '.join(cmd)} up exited {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
@@ -114,6 +115,38 @@ def test_generated_compose_file_runs_four_followers(images: None, tmp_path: Path
     assert made.returncode == 0, made.stderr
     m = compose_up(["docker", "compose"], out, f"t-four-{os.getpid()}")
     _assert_clean_run(m, {"leader", "follower1", "follower2", "follower3", "follower4"})
+
+
+NOBODY = 65534  # the uid (and gid) of Debian's `nobody`: a non-root owner for the keys when the tests run as root
+
+
+def test_secure_compose_file_runs_paper_test_one(images: None, tmp_path: Path) -> None:
+    """`fleet certs` and `fleet compose --secure`: Test one with every node a mutual-TLS client
+    of the router, which enforces the ACL (docs/security.md), and containers that are not root.
+
+    The keys are 0600. The file runs every node as their owner (FLEET_UID/FLEET_GID, by default
+    whoever ran `fleet compose`); as root here, the keys and the run directory are handed to
+    `nobody` first, so that the nodes run as a non-root owner, as a host user's would.
+    """
+    certs, out = tmp_path / "certs", tmp_path / "secure.yml"
+    scenario = str(ROOT / "scenarios" / "paper-test-1.toml")
+    for argv in (["certs", str(certs), "--scenario", scenario], ["compose", scenario, "--secure", "-o", str(out)]):
+        made = subprocess.run([sys.executable, "-m", "fleet.tools.cli", *argv], cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert made.returncode == 0, made.stderr
+    assert "tcp/" not in out.read_text()
+    env = {}
+    if os.getuid() == 0:
+        for path in [certs, *certs.iterdir(), tmp_path / "runs", tmp_path / "runs" / "compose"]:
+            os.chown(path, NOBODY, NOBODY)
+        env = {"FLEET_UID": str(NOBODY), "FLEET_GID": str(NOBODY)}
+    assert all(p.stat().st_mode & 0o077 == 0 for p in certs.glob("*.key"))
+    m = compose_up(["docker", "compose"], out, f"t-secure-{os.getpid()}", env=env)
+    _assert_clean_run(m, {"leader", "follower1", "follower2"})
+    assert m["security"]["mode"] == "tls+acl" and m["security"]["mtls"] is True, m["security"]
+    assert m["security"]["router"] == "tls/router:7447" and m["security"]["acl"]["default_permission"] == "deny", m["security"]
+    # Every node's stats came through the router under its own certificate (the ACL lets only it put them).
+    identities = {n["name"]: n["identity"] for n in m["nodes"]}
+    assert identities == {"world-sim": "world-sim", "obstacle-gen": "obstacle-gen"} | {f"vessel-agent:{v}": v for v in m["vessels"]}
 
 
 def compose_check(*args: str, timeout: float = 330) -> tuple[str, dict]:

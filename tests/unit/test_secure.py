@@ -78,3 +78,6 @@ def test_compose_secure_variant_is_tls_everywhere():
     connects = [line for line in text.splitlines() if "--connect" in line and not line.lstrip().startswith("#")]
     assert len(connects) == 6 and all("--connect tls/router:7447 --certs /certs" in line for line in connects)
     assert text.count(compose.CERTS_VOLUME) == 3  # the shared anchor, and the two services with volumes of their own
+    # every node runs as the 0600 keys' owner: by default the user who wrote the file
+    mine = compose.render(path, scenario_io.load(path), ".", secure=True, user=(1000, 1001))
+    assert mine.count('user: "${FLEET_UID:-1000}:${FLEET_GID:-1001}"') == 1 and "user:" not in compose.render(path, scenario_io.load(path), ".")
