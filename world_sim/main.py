@@ -44,7 +44,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             meta["security"] = secure.record(args.certs, [v.id for v in sc.vessels], ", ".join(args.connect), run)
         with shell.open_bus(sim_node.NAME, args) as bus:
             sim = sim_node.Simulator(bus, sc, run, Path(args.out), realtime=args.realtime, startup_timeout=args.startup_timeout, meta=meta)
-            sim.run()
+            try:
+                sim.run()
+            except sim_node.StartupError as exc:  # partial metrics are written; the user gets one line, exit 1
+                raise SystemExit(f"world-sim: {exc}") from None
 
     return shell.main_guard(body)
 
