@@ -181,7 +181,7 @@ def test_compose_runs_paper_test_one(images: None) -> None:
 
 def test_follower_cut_off_for_30_s(images: None) -> None:
     """follower1's container loses the network for 30 s mid-run: the run still completes,
-    nobody collides, and the simulator records the loss.
+    nobody collides, the survivors reach their goals, and the simulator records the loss.
 
     Realtime x4 so that 30 s of wall clock is mid-run (a lockstep run takes seconds). The
     cut lasts far longer than the 1 s Zenoh lease: the simulator drops follower1 from its
@@ -189,13 +189,14 @@ def test_follower_cut_off_for_30_s(images: None) -> None:
     contact (their `peer_contact` counters), its vessel winds its thruster down after the
     command timeout, and its agent, seeing the simulator's token gone, leaves.
     """
-    # Goals are not part of this contract: with follower1's vessel stopped in the field, the
-    # others have been seen both to reach their goals and to stall beside it until the end.
+    # The survivors must reach their goals: they once stalled beside follower1's stopped hull,
+    # which they predicted sailing on; a peer that is gone is now predicted where it is.
     summary, m = compose_check(
-        "--realtime", "4", "--cut", "follower1@20+30", "--expect-lost", "follower1", "--allow-unreached", "all"
+        "--realtime", "4", "--cut", "follower1@20+30", "--expect-lost", "follower1", "--allow-unreached", "follower1"
     )
     assert m["completed"] is True
     assert m["collisions"] == []
+    assert m["vessels"]["leader"]["reached_goal"] and m["vessels"]["follower2"]["reached_goal"], m["vessels"]
     lost = [e for e in m["events"] if e["kind"] == "agent_lost" and e["vessel"] == "follower1" and e["t"] < m["sim_time"]]
     assert lost, m["events"]
     counters = m["node_counters"]
