@@ -195,6 +195,8 @@ class Supervisor:
                     del holders[key]  # a viewer that could not start never holds up the run
             self.check(during_startup=True)
             if time.monotonic() - self.started > timeout:
+                from fleet.wire import messages
+
                 missing = sorted(messages.Keys.token_of(k)[1] for k in holders.keys() - alive)
                 raise RuntimeError(f"nodes did not come up within {timeout:.0f} s: {', '.join(missing)}")
             time.sleep(STARTUP_POLL)
