@@ -47,6 +47,7 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
         "wall_time": round(extra.get("wall_time", 0.0), 3),
         "completed": extra.get("reason") is None,
         "all_reached": bool(vessels) and all(v["reached_goal"] for v in vessels.values()),
+        "last_arrival": metrics.last_arrival(vessels),
         "collisions": world.collisions,
         "min_separation": round(world.min_separation, 4) if math.isfinite(world.min_separation) else None,
         "vessels": vessels,

@@ -14,6 +14,9 @@ from fleet.core.params import Scenario
 COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
 OPEN_WATER_QUIET = 30.0  # s with no obstacle within d_r of any vessel (docs/spec.md, "Metrics")
 OPEN_WATER_GOAL_GAP = 150.0  # m the leader must still be from its goal
+IN_FORMATION = 10.0  # m: a follower within this E of its slot is in formation (issue 10)
+LOOP = 360.0  # deg one way that make a loop
+LOOP_SLACK = 45.0  # deg a turn may go back and still be the same one-way turn
 
 
 def spread(values: np.ndarray, digits: int = 4) -> dict[str, float] | None:
@@ -41,12 +44,51 @@ def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, lea
     return quiet & ~changing & (leader_gap > OPEN_WATER_GOAL_GAP)
 
 
+def in_formation(e_open: np.ndarray, bound: float = IN_FORMATION) -> float | None:
+    """The share of open-water ticks with E <= bound, or None with no such tick. e_open: (T,) m."""
+    finite = e_open[np.isfinite(e_open)]
+    if len(finite) == 0:
+        return None
+    return round(float((finite <= bound).mean()), 4)
+
+
+def loops(psi_deg: np.ndarray, slack: float = LOOP_SLACK) -> int:
+    """How many full circles a heading series turns one way. psi_deg: (T,) deg, one a tick.
+
+    A one-way turn runs while the heading never goes back more than `slack` from its
+    furthest point; every LOOP (360 deg) it sweeps is one loop (a 750 deg spiral is two).
+    Small weaves do not end a turn; a zig-zag of any length is none.
+    """
+    if len(psi_deg) < 2:
+        return 0
+    heading = np.degrees(np.unwrap(np.radians(np.asarray(psi_deg, dtype=float))))
+    count = 0
+    for way in (heading, -heading):
+        start = peak = float(way[0])
+        for h in way[1:]:
+            if h < peak - slack or h < start:
+                count += int((peak - start) // LOOP)
+                start = peak = float(h)  # turned back: a new turn starts here
+            peak = max(peak, float(h))
+        count += int((peak - start) // LOOP)
+    return count
+
+
+def last_arrival(vessels: dict[str, dict]) -> float | None:
+    """The run's last vessel's time_to_goal, s; None when some vessel never arrived (or none ran)."""
+    times = [v.get("time_to_goal") for v in vessels.values()]
+    if not times or any(t is None for t in times):
+        return None
+    return float(max(times))
+
+
 def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[float, str, float]], truth: dict) -> dict[str, dict]:
-    """Per-vessel indices: Table 2's max/min/mean of V, n, delta, T, D, plus E and E_open."""
+    """Per-vessel indices: Table 2's max/min/mean of V, n, delta, T, D, plus E, E_open,
+    in_formation and loops (docs/spec.md, "Metrics")."""
     cols = {name: i for i, name in enumerate(COLUMNS)}
     ids = [v.id for v in scenario.vessels]
     times = np.array(sorted({r[0] for r in rows}))
-    by_vessel = {vid: np.array([[r[cols[c]] for c in ("t", "x", "y", "V", "n_rpm", "delta_deg", "D", "E")] for r in rows if r[1] == vid], dtype=float) for vid in ids}
+    by_vessel = {vid: np.array([[r[cols[c]] for c in ("t", "x", "y", "V", "n_rpm", "delta_deg", "D", "E", "psi_deg")] for r in rows if r[1] == vid], dtype=float) for vid in ids}
     lead = scenario.leader
     lead_series = by_vessel[lead.id]
     d_min = np.full(len(times), np.inf)
@@ -81,5 +123,7 @@ def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[flo
             "D": spread(s[:, 6]),
             "E": spread(e) if len(e) else None,
             "E_open": e_open_stats,
+            "in_formation": in_formation(e_open) if v.role == "follower" else None,
+            "loops": loops(s[:, 8]),
         }
     return out
