@@ -65,6 +65,7 @@ class Memory:
     trail: tuple[tuple[float, float, float], ...] = ()  # the leader's reported (t, x, y), oldest first
     trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
+    waited: float = 0.0  # leader: s of its own arrival given up to wait so far
 
 
 @dataclass(frozen=True)
@@ -352,7 +353,9 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
 
     A follower counts while its lag shrinks: one whose least lag has not improved for
     `wait_timeout` (wedged, or gone another way) stops holding the leader back until it
-    is within `lag_tolerance` again.
+    is within `lag_tolerance` again. The waits add up, (1 - speed share) s a second, to at
+    most `wait_budget`: with many followers one of them nearly always lags and recovers a
+    little, and an unbounded wait kept fleet-30's leader at its floor from t = 80 s on.
     """
     c = pilot.controller
     known = {fid: (least, since) for fid, least, since in memory.progress}
@@ -365,7 +368,10 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
         if snap.t - since <= c.wait_timeout:
             counted.append(behind)
     limit = formation.leader_wait_rpm(max(counted), own_limit, c.lag_tolerance, c.wait_span, c.wait_floor)
-    return limit, replace(memory, progress=tuple(progress))
+    if memory.waited >= c.wait_budget:
+        limit = own_limit
+    waited = memory.waited + (1.0 - (limit / own_limit) ** 2) * pilot.interval if own_limit > 0.0 else memory.waited
+    return limit, replace(memory, progress=tuple(progress), waited=waited)
 
 
 def usable(report: Report) -> bool:

@@ -148,6 +148,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "wait_span": number(POSITIVE),
         "wait_floor": number(_in(0, 1, "(]")),
         "wait_timeout": number(POSITIVE),
+        "wait_budget": number(NON_NEGATIVE),
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
     },

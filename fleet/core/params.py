@@ -91,6 +91,7 @@ class Controller:
     change_rate: float = 3.0  # m/s a slot may move during a formation change ("track")
     change_stagger: float = 40.0  # m astern per priority rank a changing slot bulges ("track")
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
+    wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
 
 
 @dataclass(frozen=True)

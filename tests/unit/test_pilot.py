@@ -128,6 +128,22 @@ def test_leader_waits_by_lag_and_stops_waiting_for_a_follower_that_makes_no_prog
     assert out.rpm_limit == 4000.0
 
 
+def test_leader_stops_waiting_once_its_wait_budget_is_spent():
+    # F1 115 m astern as above: speed share 0.5, so each 1 s tick gives up (1 - 0.5) * 1 s =
+    # 0.5 s of arrival; after 29.5 s given up one more tick still waits (29.5 < 30, the
+    # total becomes 30.0), and the tick after that the leader keeps its own limit.
+    f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
+    p = leader_pilot(followers=(f1,))
+    lagging = (report("F1", 9.0, "follower", -165.0, 0.0, n=4000.0),)
+    s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, live=("L", "F1"))
+    out, memory = pilot.step(p, s, pilot.Memory(waited=29.5))
+    assert out.rpm_limit == pytest.approx(4000.0 * math.sqrt(0.5))
+    assert memory.waited == pytest.approx(30.0)
+    out, memory = pilot.step(p, s, memory)
+    assert out.rpm_limit == 4000.0
+    assert memory.waited == pytest.approx(30.0)
+
+
 def follower_pilot(slot: Slot) -> pilot.Pilot:
     me = vessel("F", "follower", slot)
     return pilot.Pilot(me, C, 1.0, base_slot=slot, fleet_goal=GOAL, fleet=(vessel("L", "leader"), me), leader_rpm=4000.0)
