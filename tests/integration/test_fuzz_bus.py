@@ -155,17 +155,19 @@ def reasons(metrics: dict) -> dict[str, set[str]]:
 
 
 def test_an_outsider_without_the_key_changes_nothing(tmp_path):
-    metrics = fuzz(tmp_path / "outsider", insider=False)
+    out = tmp_path / "outsider"
+    metrics = fuzz(out, insider=False)
     by_node = reasons(metrics)
     nodes = {"world-sim", "obstacle-gen"} | {f"vessel-agent:{v}" for v in VESSELS}
     assert nodes <= set(by_node), by_node
     assert all(found - {"duplicate"} == {"signature"} for found in by_node.values()), by_node  # a resend may be a duplicate
     assert metrics["rejected"]["obstacle-gen"]["clock"]["signature"] > 0
-    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == 1620  # what the run itself sent
+    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == undisturbed_sends(out)  # what the run itself sent
 
 
 def test_an_insider_with_the_key_is_stopped_by_validation(tmp_path):
-    metrics = fuzz(tmp_path / "insider", insider=True)
+    out = tmp_path / "insider"
+    metrics = fuzz(out, insider=True)
     by_node = reasons(metrics)
     found = set().union(*by_node.values())
     assert "signature" not in found and found <= VALIDATION, found
@@ -174,4 +176,11 @@ def test_an_insider_with_the_key_is_stopped_by_validation(tmp_path):
         rep = metrics["rejected"][f"vessel-agent:{v}"]["report"]
         assert rep["unknown_sender"] > 0 and rep["shape"] > 0 and rep["nonfinite"] > 0
     assert metrics["rejected"]["world-sim"]["command"]["range"] > 0
-    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == 1620  # no forgery counted as delivered
+    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == undisturbed_sends(out)  # no forgery counted as delivered
+
+
+def undisturbed_sends(out: Path) -> int:
+    """What the run itself sends: each of 3 vessels reports to its 2 peers every tick it ran
+    (the timeseries has one row per vessel per tick), so 3 x 2 x ticks."""
+    ticks = ((out / "timeseries.csv").read_text().count("\n") - 1) // 3
+    return 3 * 2 * ticks

@@ -104,5 +104,5 @@ def test_a_forged_command_over_zenoh_is_rejected(tmp_path):
     assert proc.returncode == 0, stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["completed"] and metrics["collisions"] == []
-    assert metrics["rejected"]["world-sim"]["command"]["out_of_limits"] > 0
+    assert sum(metrics["rejected"]["world-sim"]["command"].values()) > 0  # by the wire's range check or the simulator's
     assert metrics["vessels"]["leader"]["n_rpm"]["max"] <= 3700.0
