@@ -18,9 +18,11 @@ it about every decoded message (`Bus.use`) and counts a refusal by key kind and 
   answers a resent tick with its report again.
 
 The window follows the clock: the newest tick taken (agents, the obstacle generator), or
-the tick the simulator is at (`at`). A message more than `AHEAD` ticks ahead of it is
-refused unless the receiver has taken no tick for `RESYNC` s of wall time (it was frozen
-or cut off, and the run went on without it); reports may be as old as the horizon.
+the tick the simulator is at (`at`). Older than that is refused (reports may be as old as
+the horizon); ahead of it is taken up to the run's last tick, since whether a message comes
+before or after the tick that opens it depends on the network (a receiver frozen by SIGSTOP
+wakes to the run's newer ticks and reports in any order): a rule on how far ahead, or on
+how long the receiver was silent, would make a lockstep run depend on timing.
 """
 
 from __future__ import annotations
@@ -28,7 +30,6 @@ from __future__ import annotations
 import hashlib
 import math
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -41,8 +42,6 @@ from fleet.wire import messages
 from fleet.wire.messages import Command, Event, Keys, Obstacles, Report, State, Stats, Tick
 
 SIMULATOR, GENERATOR = "world-sim", "obstacle-gen"  # the fixed sender names of the two world nodes
-AHEAD = 3  # ticks a message may run ahead of the receiver's clock
-RESYNC = 1.0  # s of wall time without a tick after which the window follows the run again
 MODES = frozenset({"fresh", "stale", "contact", "none"})
 ROLES = frozenset({"leader", "follower"})
 
@@ -111,14 +110,13 @@ def _table(arr: np.ndarray, width: int, rows: int | None = None) -> bool:
 class Validator:
     """One receiving node's judge of what it hears (thread-safe: Zenoh calls it on its threads).
 
-    clock: wall time in s (tests drive it), for `RESYNC`.
+    It reads no clock: what it accepts is a function of the messages alone, so that a
+    lockstep run does not depend on timing.
     """
 
-    def __init__(self, scenario: Scenario, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, scenario: Scenario) -> None:
         self.limits = Limits.of(scenario)
-        self.clock = clock
         self.ref: int | None = None  # the receiver's tick
-        self.ref_wall = clock()
         self.taken: set[tuple[str, str, int, bytes]] = set()
         self._lock = threading.Lock()
         self._checks: dict[type, Callable[[str, Any], str | None]] = {
@@ -154,7 +152,6 @@ class Validator:
             self.ref = k
             floor = k - self.limits.back - 1
             self.taken = {t for t in self.taken if t[2] >= floor}
-        self.ref_wall = self.clock()
 
     def _window(self, msg: Any, digest: bytes) -> str | None:
         k, kind = msg.k, messages.KINDS[type(msg)]
@@ -171,8 +168,6 @@ class Validator:
             oldest = self.ref if isinstance(msg, Tick) else self.ref - self.limits.back
             if k < oldest:
                 return "stale"
-            if k > self.ref + AHEAD and self.clock() - self.ref_wall < RESYNC:
-                return "ahead"
         self.taken.add(mark)
         if isinstance(msg, Tick):
             self._advance(k)

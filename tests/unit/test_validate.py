@@ -11,23 +11,13 @@ from fleet.config import scenario as scenario_io
 from fleet.wire import messages
 from fleet.wire.bus import Hub, MemoryBus
 from fleet.wire.messages import Command, Event, Keys, Obstacles, Report, State, Stats, Tick
-from fleet.wire.validate import AHEAD, RESYNC, Validator
+from fleet.wire.validate import Validator
 from vessel_agent import pilot
 
 from ..conftest import ROOT
 
 SCENARIO = scenario_io.load(ROOT / "scenarios" / "paper-test-1.toml")
 KEYS = Keys("run")
-
-
-class Clock:
-    """Wall time the test moves by hand."""
-
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def report(**kw) -> Report:
@@ -55,8 +45,8 @@ def obstacles(**kw) -> Obstacles:
     return Obstacles(**(base | kw))
 
 
-def judge(clock: Clock | None = None, ref: int | None = 4) -> Validator:
-    v = Validator(SCENARIO, clock or Clock())
+def judge(ref: int | None = 4) -> Validator:
+    v = Validator(SCENARIO)
     if ref is not None:
         v.at(ref)
     return v
@@ -127,7 +117,7 @@ BAD = {
         (KEYS.clock, Tick(sender="world-sim", k=3, t=3.0)),  # older than the clock
     ],
     "ahead": [
-        (KEYS.report("follower1"), report(k=4 + AHEAD + 1, t=4.0 + AHEAD + 1)),
+        (KEYS.report("follower1"), report(k=10_000, t=10_000.0)),  # after the run's end
         (KEYS.clock, Tick(sender="world-sim", k=10_000, t=10_000.0)),  # after the run's end
     ],
 }
@@ -157,17 +147,16 @@ def test_a_different_message_under_the_same_sender_and_tick_is_not_a_duplicate()
     assert v.check(key, real, messages.encode(real)) == "duplicate"
 
 
-def test_the_window_follows_the_ticks_and_resyncs_after_a_silence():
-    clock = Clock()
-    v = judge(clock, ref=None)
+def test_the_window_follows_the_ticks_and_a_frozen_receiver_takes_the_run_as_it_is():
+    # woken from SIGSTOP, a node hears the run's newer ticks and reports in whatever order the
+    # network gives: all are taken, whatever the wall clock did (no timing in the judgement)
+    v = judge(ref=None)
     assert v.check(KEYS.clock, Tick(sender="world-sim", k=0, t=0.0)) is None
-    far = Tick(sender="world-sim", k=40, t=40.0)
-    assert v.check(KEYS.clock, far) == "ahead"
-    clock.now += RESYNC  # frozen (SIGSTOP) while the run went on: the clock catches up
-    assert v.check(KEYS.clock, far) is None
-    assert v.check(KEYS.report("follower1"), report(k=41, t=41.0)) is None
+    assert v.check(KEYS.report("follower1"), report(k=41, t=41.0)) is None  # before its tick
+    assert v.check(KEYS.clock, Tick(sender="world-sim", k=40, t=40.0)) is None
     assert v.check(KEYS.report("follower1"), report(k=40 - SCENARIO.controller.horizon, t=25.0)) is None  # as old as the horizon
     assert v.check(KEYS.report("follower1"), report(k=10, t=10.0)) == "stale"
+    assert v.check(KEYS.clock, Tick(sender="world-sim", k=39, t=39.0)) == "stale"
 
 
 def bus_pair(run_key: bytes | None = b"k" * 32, listener_key: bytes | None = b"k" * 32):
