@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	# setuptools' editable build prints a UserWarning banner about same-named folders
 	# shadowing the package (a flat layout always does: that is the point here); the
 	# license one is fixed in pyproject.toml. Only this install ignores UserWarnings.
-	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install -q -e '.[test,report]'
+	PYTHONWARNINGS=ignore::UserWarning $(BIN)/pip install -q -e '.[test,report,cluster]'
 	touch $(STAMP)
 
 run: install

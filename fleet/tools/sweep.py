@@ -22,6 +22,10 @@ per latency, or per set of latencies whose runs came out identical; mean over se
 min-max bars, or a 95 % Wilson interval for the success rate) and ``success_heatmap.png``.
 Success = no collision and every vessel reached its goal.
 
+``--cluster ADDRESS`` runs the same cells, under the same rules, as tasks of a Dask
+distributed cluster instead of this machine's pool (`fleet.tools.sweep_cluster`; ``local:N``
+starts one of N workers here).
+
 This module runs the cells and is the command; the grid is `fleet.tools.sweep_grid`, the
 table `fleet.tools.sweep_table`, the figures `fleet.tools.sweep_figures` and the code's
 fingerprint (``code.txt`` of every cell) `fleet.tools.fingerprint`. Their names are all
@@ -31,6 +35,7 @@ importable from here.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import multiprocessing
@@ -82,29 +87,47 @@ def sweep(
     progress: SweepProgress | None = None,
     *,
     timeout: float | None = None,
+    cluster: str | None = None,
+    cluster_timeout: float = 10.0,
 ) -> Path:
     """Run every unfinished cell of the grid, then write sweep.csv, sweep.json and the figures.
 
     workers: parallel cells, default and at most `available_cores()`. timeout: wall seconds
     after which a cell's process is killed and the cell recorded as failed (None: no limit).
+    cluster: run the cells on a Dask cluster instead, ``local:N`` or a scheduler's address
+    (`fleet.tools.sweep_cluster`; not with `workers`), waiting `cluster_timeout` s for it.
     Returns the path of sweep.csv. Raises SweepError or ScenarioError before running anything.
     """
     started = time.monotonic()
     out = Path(out)
+    spec = _cluster_spec(cluster, workers)
     cells = plan(scenario_path, losses, latencies, seeds, overrides)
     cores = available_cores()
     if workers is not None and workers < 1:
         raise SweepError(f"workers: expected at least 1, got {workers}")
     if workers is not None and workers > cores:
         log.warning("sweep: %d workers asked, %d cores available: using %d", workers, cores, cores)
-    cell_dir = out / "cells"
-    cell_dir.mkdir(parents=True, exist_ok=True)
-    todo = [c for c in cells if not _finished(cell_dir, c)]
-    n_workers = max(1, min(workers or cores, cores, len(todo) or 1))
-    if progress is not None:
-        progress(len(cells) - len(todo), len(cells))
-    errors = _run_cells(todo, cell_dir, n_workers, timeout, lambda done: progress(len(cells) - len(todo) + done, len(cells)) if progress else None)
     code = code_version()
+    with _cluster_client(spec, cluster_timeout) as client:  # None: the local pool
+        cell_dir = out / "cells"
+        cell_dir.mkdir(parents=True, exist_ok=True)
+        todo = [c for c in cells if not _finished(cell_dir, c)]
+        if progress is not None:
+            progress(len(cells) - len(todo), len(cells))
+
+        def done(n: int) -> None:
+            if progress is not None:
+                progress(len(cells) - len(todo) + n, len(cells))
+
+        if client is None:
+            n_workers = max(1, min(workers or cores, cores, len(todo) or 1))
+            errors = _run_cells(todo, cell_dir, n_workers, timeout, done)
+        else:
+            from fleet.tools import sweep_cluster
+
+            n_workers = sweep_cluster.worker_count(client)
+            sweep_cluster.check_code(client, code)
+            errors = sweep_cluster.run_cells(todo, cell_dir, client, timeout, done, _settle)
     other_code = [c.name for c in cells if c.name not in errors and _cell_code(cell_dir / c.name) != code]
     if other_code:
         log.warning("sweep: %d of %d cells ran with other code than the current (%s), e.g. %s: the table mixes versions", len(other_code), len(cells), code, other_code[0])
@@ -113,7 +136,7 @@ def sweep(
     call = {
         "at": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "cells": len(cells), "ran": len(todo), "reused": len(cells) - len(todo),
         "failed": len(errors), "workers": n_workers, "cores": cores, "wall_time": round(time.monotonic() - started, 3),
-        "code": code, "cells_with_other_code": len(other_code),
+        "code": code, "cells_with_other_code": len(other_code), "cluster": spec.text if spec else None,
     }
     meta_file = out / "sweep.json"
     history = json.loads(meta_file.read_text()).get("history", []) if meta_file.exists() else []
@@ -126,6 +149,26 @@ def sweep(
     meta_file.write_text(json.dumps(meta, indent=2) + "\n")
     plot(rows, out, title=_title(cells, scenario_path))
     return csv_path
+
+
+def _cluster_spec(cluster: str | None, workers: int | None) -> Any:
+    """The parsed ``--cluster`` (None: the local pool); SweepError for a bad one or one given with workers."""
+    if cluster is None:
+        return None
+    if workers is not None:
+        raise SweepError("--workers: not with --cluster (the cluster's workers run the cells; local:N sets how many)")
+    from fleet.tools import sweep_cluster
+
+    return sweep_cluster.parse(cluster)
+
+
+def _cluster_client(spec: Any, timeout: float) -> contextlib.AbstractContextManager[Any]:
+    """A client of the cluster (`fleet.tools.sweep_cluster.connect`), or None for the local pool."""
+    if spec is None:
+        return contextlib.nullcontext()
+    from fleet.tools import sweep_cluster
+
+    return sweep_cluster.connect(spec, timeout)
 
 
 def _title(cells: list[Cell], scenario_path: str | Path) -> str:
@@ -296,20 +339,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, metavar="W", help="cells run at once (default and at most: the cores available)")
     p.add_argument("--timeout", type=float, metavar="S", help="wall seconds before a cell is killed and recorded as failed")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value in every cell")
+    p.add_argument(
+        "--cluster", metavar="ADDRESS",
+        help="run the cells on a Dask cluster: a scheduler's tcp://HOST:8786, or local:N to start N workers here (needs the cluster extra)",
+    )
+    p.add_argument("--cluster-timeout", type=float, default=10.0, metavar="S", help="seconds to wait for the cluster's scheduler (default 10)")
 
 
 def command(args: argparse.Namespace) -> int:
     """`fleet sweep`: exit 0 when every cell has a result, 1 when some failed, 2 for bad input."""
     from fleet.config import scenario as scenario_io
+    from fleet.tools import sweep_cluster
 
     out = Path(args.out) if args.out else Path("runs") / f"{Path(args.scenario).stem}-sweep-{time.strftime('%Y%m%d-%H%M%S')}"
     bar = CellBar(Path(args.scenario).stem)
     signal.signal(signal.SIGTERM, _interrupt)  # stop the cells as Ctrl-C does
     try:
-        csv_path = sweep(args.scenario, args.loss, args.latency, args.seeds, out, args.workers, args.set, bar, timeout=args.timeout)
+        csv_path = sweep(
+            args.scenario, args.loss, args.latency, args.seeds, out, args.workers, args.set, bar,
+            timeout=args.timeout, cluster=args.cluster, cluster_timeout=args.cluster_timeout,
+        )
     except (scenario_io.ScenarioError, SweepError) as exc:
         print(f"fleet: {exc}", file=sys.stderr)
         return 2
+    except sweep_cluster.ClusterError as exc:
+        print(f"fleet: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         bar.close()
         print(f"fleet: interrupted; finished cells are kept, run the same command to resume ({out})", file=sys.stderr)
@@ -318,7 +373,7 @@ def command(args: argparse.Namespace) -> int:
     rows = read_csv(csv_path)
     print(summary(rows))
     meta = json.loads((out / "sweep.json").read_text())
-    print(f"\n{meta['cells']} cells: {meta['ran']} run now, {meta['reused']} from before, {meta['failed']} failed; {meta['workers']} workers")
+    print(f"\n{meta['cells']} cells: {meta['ran']} run now, {meta['reused']} from before, {meta['failed']} failed; {meta['workers']} workers{' on cluster ' + meta['cluster'] if meta.get('cluster') else ''}")
     if meta["cells_with_other_code"]:
         print(f"fleet: {meta['cells_with_other_code']} cells ran with other code than the current ({meta['code']}): the table mixes versions", file=sys.stderr)
     print(f"sweep directory: {out} (sweep.csv, {', '.join(FIGURES)})")
