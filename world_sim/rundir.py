@@ -60,6 +60,8 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
     }
     if extra.get("reason") is not None:
         result["reason"] = extra["reason"]
+    if "topology" in meta:  # `fleet run` over Zenoh: how its nodes met (fleet.tools.topology)
+        result["topology"] = meta["topology"]
     if "security" in meta:  # a secure run: each node ran as its certificate's identity
         tls = meta["security"].get("mode") != "none"
         result["nodes"] = [n | {"identity": secure.identity_of(n["name"]) if tls else None} for n in result["nodes"]]

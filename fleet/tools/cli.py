@@ -13,6 +13,7 @@ from pathlib import Path
 from fleet.config import limits as caps
 from fleet.config import scenario as scenario_io
 from fleet.core.params import Scenario
+from fleet.tools import topology as topologies
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -132,7 +133,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         else:
             from fleet.tools.launcher import run_zenoh
 
-            topology = args.topology if args.topology != "auto" else ("router" if len(sc.vessels) > 10 else "peer")
+            topology = topologies.resolve(args.topology, sc).text
+            if args.secure and args.topology.kind == "routers":
+                print(f"fleet: --topology {args.topology.text}: a --secure run has one router (docs/security.md)", file=sys.stderr)
+                return EXIT_BAD_INPUT
             certs = Path(args.certs) if args.certs else (out / "certs" if args.secure else None)
             if args.secure and not args.certs:
                 from fleet.tools import certs as certs_tool
@@ -180,7 +184,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     try:
         until = Keys(args.until_done).alive("world-sim", "*") if args.until_done else None
-        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until, ready=ready, extra=extra)
+        zenoh_bus.run_router(listen, stop, config_file=args.zenoh_config, until_gone=until, ready=ready, extra=extra, connect=args.connect)
     except shell.Stop:
         stop.set()
     except zenoh_bus.ConfigError as exc:
@@ -239,6 +243,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return int(sweep_cmd.command(args))
 
 
+def _topology(text: str) -> topologies.Topology:
+    try:
+        return topologies.parse(text)
+    except topologies.TopologyError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--topology {text}: ")) from None
+
+
 def _count(text: str) -> int:
     try:
         n = int(text)
@@ -265,7 +276,7 @@ def cmd_compose(args: argparse.Namespace) -> int:
     try:
         # A secure file runs its nodes as this user, who is meant to own the 0600 keys of `fleet certs`.
         user = (os.getuid(), os.getgid())
-        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer, secure=args.secure, user=user)
+        text = compose.render(args.scenario, sc, out.parent if out else Path("."), viewer=args.viewer, secure=args.secure, user=user, routers=args.routers)
     except ValueError as exc:
         print(f"fleet: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -292,9 +303,10 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int)
     run.add_argument(
         "--topology",
-        choices=("auto", "peer", "router"),
-        default="auto",
-        help="Zenoh: peers linked to each other, or clients of a router; auto: router above 10 vessels",
+        type=_topology,
+        default=topologies.Topology("auto"),
+        metavar="auto|peer|router|routers:N",
+        help="Zenoh: peers linked to each other, clients of a router, or of N meshed routers; auto: router above 10 vessels",
     )
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one scenario value")
     run.add_argument("--secure", action="store_true", help="every node a mutual-TLS client of a router with an ACL (docs/security.md)")
@@ -320,6 +332,9 @@ def parser() -> argparse.ArgumentParser:
 
     router = sub.add_parser("router", help="a Zenoh router for runs that span machines")
     router.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447")
+    router.add_argument(
+        "--connect", action="append", default=[], metavar="ENDPOINT", help="another router to link with (repeatable): routers so linked route for each other's clients"
+    )
     router.add_argument("--zenoh-config", metavar="FILE")
     router.add_argument("--until-done", metavar="RUN", help="exit when the simulator of this run has come and gone (for 3 s)")
     router.add_argument("--secure", action="store_true", help="mutual TLS only, and an ACL made from --scenario (default listen tls/0.0.0.0:7447)")
@@ -340,6 +355,9 @@ def parser() -> argparse.ArgumentParser:
     comp.add_argument("-o", "--output", metavar="FILE", help="where to write it (default: standard output)")
     comp.add_argument("--viewer", action="store_true", help="add the Rerun web viewer service (profile viz)")
     comp.add_argument("--secure", action="store_true", help="mutual TLS and the ACL; certificates from ./certs as a volume (docs/security.md)")
+    comp.add_argument(
+        "--routers", type=_count, default=1, metavar="N", help="N router services in a mesh, each node the client of one (default 1: a star)"
+    )
     comp.set_defaults(func=cmd_compose)
     return ap
 

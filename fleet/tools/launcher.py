@@ -15,12 +15,13 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fleet.core.params import Scenario
 from fleet.tools import security as secure_run
+from fleet.tools import topology as topologies
 from fleet.tools.fault_plan import FaultPlan
 from fleet.tools.supervisor import Child, Supervisor, node_argv
 from fleet.wire import messages
@@ -128,35 +129,47 @@ def close_memory_run(result: dict, out_dir: Path | None, plan: FaultPlan, failur
 
 def plan_children(
     scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer",
-    certs: Path | None = None,
-) -> tuple[list[Child], list[str]]:
-    """The processes of a run on this machine, and the bus options of the other nodes.
+    certs: Path | None = None, vessels: Sequence[str] = (),
+) -> tuple[list[Child], dict[str, list[str]]]:
+    """The processes of a run on this machine, and every node's ``--run`` and bus options by node name.
 
     peer: the simulator listens and every other node connects to it as a peer (they then
     link to one another directly); router: a `fleet router` listens and every node is its
-    client, so a publication leaves each process once and the router fans it out.
+    client, so a publication leaves each process once and the router fans it out;
+    routers:N: N routers in a mesh, each node the client of one (`fleet.tools.topology`).
+    `port` is the simulator's or the (first) router's. Node names: world-sim, obstacle-gen,
+    viz, vessel-agent:ID for each of `vessels`.
     certs: a secure run (router topology only): the router listens on TLS with the run's
     ACL, and every node connects to it with its own certificate from this directory.
     """
+    topo = topologies.parse(topology)
     endpoint = f"tls/localhost:{port}" if certs is not None else f"tcp/127.0.0.1:{port}"
     sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
+    nodes = [*topologies.CORE_NODES, *(f"vessel-agent:{v}" for v in vessels)]
     children: list[Child] = []
-    if topology == "router":
-        argv = node_argv("fleet.tools.cli", "router", "--listen", endpoint)
-        if certs is not None:
-            argv += ["--secure", "--certs", str(certs), "--scenario", str(scenario_path), "--run", run_name]
-        children.append(Child("router", argv, critical=True))
-        bus_args = ["--connect", endpoint, "--mode", "client"] + (["--certs", str(certs)] if certs is not None else [])
-        sim_args += bus_args
+    if topo.routers:
+        from fleet.wire.zenoh_bus import free_port
+
+        endpoints = [endpoint] + [f"tcp/127.0.0.1:{free_port()}" for _ in range(topo.routers - 1)]
+        for i, (name, listen, links) in enumerate(zip(topologies.router_names(topo.routers), endpoints, topologies.mesh(endpoints))):
+            argv = node_argv("fleet.tools.cli", "router", "--listen", listen, *(a for e in links for a in ("--connect", e)))
+            if certs is not None:
+                argv += ["--secure", "--certs", str(certs), "--scenario", str(scenario_path), "--run", run_name]
+            # the simulator's router is critical; another killed takes only its clients with it (an agent's loss)
+            children.append(Child(name, argv, critical=i == 0))
+        which = topologies.assign(list(vessels), topo.routers)
+        secure_args = ["--certs", str(certs)] if certs is not None else []
+        bus = {node: ["--connect", endpoints[which[node]], "--mode", "client", *secure_args] for node in nodes}
+        sim_args += bus[sim_node.NAME]
     else:
-        bus_args = ["--connect", endpoint]
+        bus = {node: ["--connect", endpoint] for node in nodes}
         sim_args += ["--listen", endpoint]
     if realtime:
         sim_args += ["--realtime", str(realtime)]
-    common = ["--run", run_name, *bus_args]
+    args = {node: ["--run", run_name, *b] for node, b in bus.items()}
     children.insert(0, Child(sim_node.NAME, node_argv("world_sim.main", *sim_args), critical=True))
-    children.append(Child(obstacle_node.NAME, node_argv("world_sim.obstacle_main", *common), critical=True))
-    return children, common
+    children.append(Child(obstacle_node.NAME, node_argv("world_sim.obstacle_main", *args[obstacle_node.NAME]), critical=True))
+    return children, args
 
 
 def run_zenoh(
@@ -188,15 +201,16 @@ def run_zenoh(
     scenario_file = out_dir / "scenario.toml"
     scenario_file.write_text(scenario.text)
     port = zenoh_bus.free_port()
-    meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep"}
     security, sup_conf = secure_run.plan(scenario, certs, port)
     if certs is not None:
         topology = "router"
-    children, common = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs)
-    agent_args = {v.id: ["--id", v.id, *common] + (["--realtime"] if realtime else []) for v in scenario.vessels}
+    meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep", "topology": topology}
+    vessels = [v.id for v in scenario.vessels]
+    children, node_args = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs, vessels)
+    agent_args = {v: ["--id", v, *node_args[f"vessel-agent:{v}"]] + (["--realtime"] if realtime else []) for v in vessels}
     children += [Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *agent_args[v.id])) for v in scenario.vessels]
     children += extra_children or []
-    viz_child = viewer_child(viz, out_dir, common)
+    viz_child = viewer_child(viz, out_dir, node_args["viz"])
     children += [viz_child] if viz_child is not None else []
     env = dict(os.environ)
     env["FLEET_RUN_KEY"] = secrets.token_hex(32)  # this run's key: its nodes sign and check every message

@@ -411,11 +411,18 @@ class ZenohBus(Bus):
         self.close()
 
 
-def router(listen: Sequence[str], config_file: str | None = None, lease_ms: int = 1000, extra: Mapping[str, Any] | None = None) -> zenoh.Session:
-    """An open router-mode session listening on `listen` (extra: as in `config`); the caller closes it."""
+def router(
+    listen: Sequence[str], config_file: str | None = None, lease_ms: int = 1000, extra: Mapping[str, Any] | None = None, connect: Sequence[str] = ()
+) -> zenoh.Session:
+    """An open router-mode session listening on `listen` (extra: as in `config`); the caller closes it.
+
+    connect: other routers to link with (a mesh: `fleet.tools.topology`). Routers connected
+    so route for each other's clients; `zenoh.open` does not wait for them (a router's
+    connect retries in the background), so routers may start in any order.
+    """
     if not listen and config_file is None:
         raise ValueError("a router needs at least one listen endpoint")
-    conf = config("router", listen=listen, config_file=config_file, lease_ms=lease_ms, extra=extra)
+    conf = config("router", connect=connect, listen=listen, config_file=config_file, lease_ms=lease_ms, extra=extra)
     return open_session(conf, source=config_file or "--listen")
 
 
@@ -429,6 +436,7 @@ def run_router(
     ready: Callable[[], None] | None = None,
     extra: Mapping[str, Any] | None = None,
     gone_grace: float = 3.0,
+    connect: Sequence[str] = (),
 ) -> None:
     """Run a router until stop_event is set (`fleet router`); always closes the session.
 
@@ -439,9 +447,10 @@ def run_router(
     token comes back; a router that left at once took every node's only link with it.
 
     ready: called once the session is open (`fleet router` then says it is listening).
+    connect: the other routers of a mesh (`router`).
     Waits in short slices so that a signal handler raising in the main thread is honoured.
     """
-    session = router(listen, config_file, lease_ms, extra)
+    session = router(listen, config_file, lease_ms, extra, connect)
     if ready is not None:
         ready()
     watcher = None
