@@ -23,6 +23,7 @@ import re
 from pathlib import Path
 
 from fleet.core.params import Scenario
+from fleet.tools import topology as topologies
 
 # The viewer node's command in the viz image (the viewer package's entry point).
 VIEWER_COMMAND = "python -m fleet.viewer --viewer web"
@@ -32,9 +33,9 @@ RESERVED = ("router", "world-sim", "obstacle-gen", "viz")
 
 def service_name(vessel_id: str) -> str:
     """A compose service (and host) name for a vessel: lower case, [a-z0-9-]; a vessel named
-    like one of the other services gets a `vessel-` prefix."""
+    like one of the other services (router-N too) gets a `vessel-` prefix."""
     name = re.sub(r"[^a-z0-9-]+", "-", vessel_id.lower()).strip("-") or "vessel"
-    return f"vessel-{name}" if name in RESERVED else name
+    return f"vessel-{name}" if name in RESERVED or re.fullmatch(r"router-\d+", name) else name
 
 
 def _rel(path: Path, start: Path) -> str:
@@ -45,13 +46,13 @@ def _rel(path: Path, start: Path) -> str:
     return rel if rel.startswith(".") else f"./{rel}"
 
 
-def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool, routers: int) -> str:
     file_name, run = scenario_path.name, sc.run.name
     vessels = ", ".join(v.id for v in sc.vessels)
     out: list[str] = []
     w = out.append
     w(f"""# {run} ({file_name}) as one container per node, on a private network (docs/deploy.md).
-# Written by `fleet compose {_rel(scenario_path, out_dir).removeprefix('./')}{' --viewer' if viewer else ''}`: regenerate it rather than edit it.
+# Written by `fleet compose {_rel(scenario_path, out_dir).removeprefix('./')}{' --viewer' if viewer else ''}{f' --routers {routers}' if routers > 1 else ''}`: regenerate it rather than edit it.
 #
 #   make images                       # fleet-node:local etc., with no registry (scripts/make-images)
 #   docker compose up                 # or `docker-compose up` (Compose v1)
@@ -63,10 +64,7 @@ def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
 # simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
 # would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
 #
-# Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
-# (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one
-# container off (docker network disconnect) then takes down that container's link only.
-# Multicast scouting is off in the code (fleet/wire/zenoh_bus.py), so nothing leaves the network.
+{_topology_comment(sc, routers)}# Multicast scouting is off in the code (fleet/wire/zenoh_bus.py), so nothing leaves the network.
 #
 # Variables (environment or an .env file next to this one):
 #   {"FLEET_RUN=" + run:<34} run name: every key under fleet/<run>/, and the run dir
@@ -91,7 +89,7 @@ def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
     return "".join(out)
 
 
-def _nodes(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+def _nodes(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool, routers: int) -> str:
     file_name, run = scenario_path.name, sc.run.name
     out: list[str] = []
     w = out.append
@@ -110,11 +108,7 @@ x-node: &node
     FLEET_NETEM_METHOD: ${{FLEET_NETEM_METHOD:-auto}}
 
 services:
-  router:
-    <<: *node
-    hostname: router
-    command: fleet router --listen tcp/0.0.0.0:7447 --until-done ${{FLEET_RUN:-{run}}}
-
+{_routers(run, routers)}
   world-sim:
     <<: *node
     build:
@@ -123,11 +117,11 @@ services:
       args:
         BASE: ${{FLEET_BASE:-python:3.11-slim}}
     hostname: world-sim
-    depends_on: [router]
+    depends_on: [{", ".join(topologies.router_names(routers))}]
     command: >-
       world-sim --scenario /scenarios/${{FLEET_SCENARIO:-{file_name}}}
       --run ${{FLEET_RUN:-{run}}} --out /runs/${{FLEET_RUN:-{run}}}
-      --mode client --connect tcp/router:7447 ${{FLEET_SIM_ARGS:-}}
+      --mode client --connect tcp/{topologies.router_names(routers)[0]}:7447 ${{FLEET_SIM_ARGS:-}}
     volumes:
       - {scen_dir}:/scenarios:ro
       - {runs_dir}:/runs
@@ -136,12 +130,12 @@ services:
     <<: *node
     hostname: obstacle-gen
     depends_on: [world-sim]
-    command: obstacle-gen --run ${{FLEET_RUN:-{run}}} --mode client --connect tcp/router:7447
+    command: obstacle-gen --run ${{FLEET_RUN:-{run}}} --mode client --connect tcp/{topologies.router_names(routers)[0]}:7447
 """)
     return "".join(out)
 
 
-def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool) -> str:
+def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, runs_dir: str, context: str, viewer: bool, routers: int) -> str:
     run = sc.run.name
     out: list[str] = []
     w = out.append
@@ -159,7 +153,7 @@ def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
     depends_on: [world-sim]
     command: >-
       {VIEWER_COMMAND} --run ${{FLEET_RUN:-{run}}}
-      --mode client --connect tcp/router:7447 --web-port 9090 --viewer-port 9876
+      --mode client --connect tcp/{topologies.router_names(routers)[0]}:7447 --web-port 9090 --viewer-port 9876
       --linger ${{FLEET_VIZ_LINGER:-120}} ${{FLEET_VIZ_ARGS:-}}
     networks: [fleet, viz-public]
     ports:
@@ -167,6 +161,39 @@ def _viewer(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
       - "${{FLEET_VIZ_GRPC_PORT:-9876}}:9876"    # the gRPC stream the viewer in the browser reads
 """)
     return "".join(out)
+
+
+def _routers(run: str, n: int) -> str:
+    """The router services: one, or n in a mesh (router i connects to routers 1 .. i-1)."""
+    names = topologies.router_names(n)
+    out = []
+    for name, links in zip(names, topologies.mesh([f"tcp/{h}:7447" for h in names])):
+        connect = "".join(f" --connect {e}" for e in links)
+        out.append(f"""  {name}:
+    <<: *node
+    hostname: {name}
+    command: fleet router --listen tcp/0.0.0.0:7447{connect} --until-done ${{FLEET_RUN:-{run}}}
+""")
+    return "\n".join(out)
+
+
+def _topology_comment(sc: Scenario, n: int) -> str:
+    if n == 1:
+        return """# Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
+# (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one
+# container off (docker network disconnect) then takes down that container's link only.
+"""
+    router_of = topologies.assign([v.id for v in sc.vessels], n)
+    names = topologies.router_names(n)
+    lines = [f"#   {name}: {', '.join(['world-sim', 'obstacle-gen'] * (i == 0) + [v.id for v in sc.vessels if router_of['vessel-agent:' + v.id] == i])}" for i, name in enumerate(names)]
+    return f"""# Topology: {n} `fleet router` services in a full mesh (router i connects to routers 1 .. i-1;
+# routers route for each other's clients), every node the Zenoh client of one of them
+# (fleet/tools/topology.py: the simulator, the obstacle generator and the viewer on router-1,
+# vessel k on router (k mod {n}) + 1):
+""" + "\n".join(lines) + """
+# Cutting a router off (docker network disconnect) cuts off the nodes that are its clients;
+# the others go on through the remaining routers (tests/integration/test_compose_routers.py).
+"""
 
 
 CERTS_VOLUME = "${FLEET_CERTS:-./certs}:/certs:ro"
@@ -201,11 +228,17 @@ def secure_variant(text: str, scenario_file: str, run: str, scen_dir: str, runs_
 
 
 def render(
-    scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False, secure: bool = False, user: tuple[int, int] = (0, 0)
+    scenario_path: str | Path, sc: Scenario, out_dir: str | Path = ".", viewer: bool = False, secure: bool = False, user: tuple[int, int] = (0, 0),
+    routers: int = 1,
 ) -> str:
     """The compose file's text. scenario_path: the scenario file; out_dir: where the compose
     file will be (the paths in it are relative to that directory); secure: `secure_variant`,
-    its nodes running as `user` (uid, gid) by default."""
+    its nodes running as `user` (uid, gid) by default; routers: N > 1 router services
+    `router-1` .. `router-N` in a mesh, each node the client of one (`fleet.tools.topology`)."""
+    if not 1 <= routers <= topologies.MAX_ROUTERS:
+        raise ValueError(f"--routers {routers}: expected 1 to {topologies.MAX_ROUTERS}")
+    if secure and routers > 1:
+        raise ValueError(f"--routers {routers}: a --secure file has one router (it holds the ACL; docs/security.md)")
     scenario_path = Path(scenario_path)
     out_dir = Path(out_dir)
     scen_dir = _rel(scenario_path.parent, out_dir)
@@ -217,9 +250,10 @@ def render(
     # The build context is this source tree (its Dockerfile) when there is one.
     context = _rel(ROOT, out_dir) if (ROOT / "Dockerfile").is_file() else "."
 
-    args = (scenario_path, out_dir, sc, scen_dir, runs_dir, context, viewer)
+    args = (scenario_path, out_dir, sc, scen_dir, runs_dir, context, viewer, routers)
     out = [_header(*args), _nodes(*args)]
     w = out.append
+    router_of = topologies.assign([v.id for v in sc.vessels], routers)
     for v, name in zip(sc.vessels, services):
         w(f"""
   {name}:
@@ -228,7 +262,7 @@ def render(
     depends_on: [world-sim]
     command: >-
       vessel-agent --id {v.id} --run ${{FLEET_RUN:-{run}}}
-      --mode client --connect tcp/router:7447 ${{FLEET_AGENT_ARGS:-}}
+      --mode client --connect tcp/{topologies.router_names(routers)[router_of["vessel-agent:" + v.id]]}:7447 ${{FLEET_AGENT_ARGS:-}}
 """)
     if viewer:
         w(_viewer(*args))
