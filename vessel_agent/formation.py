@@ -23,7 +23,7 @@ from fleet.core.formation import (
 from fleet.core.params import PD, Slot
 
 __all__ = [
-    "PDState", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
+    "AIM_AHEAD", "PDState", "ahead_of", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
     "leader_rpm_limit", "leader_wait_rpm", "line_distance", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
 ]
 
@@ -132,3 +132,20 @@ def leader_wait_rpm(lag: float, own_limit: float, tolerance: float, span: float,
     """
     share = float(np.clip(1.0 - (lag - tolerance) / span, floor, 1.0))
     return own_limit * float(np.sqrt(share))
+
+
+AIM_AHEAD = 50.0  # m: a follower's f1 aim is kept at least this far ahead of it along the leader's track
+
+
+def ahead_of(target: np.ndarray, own: np.ndarray, course: float, margin: float) -> np.ndarray:
+    """The sub-target moved along the leader's course until it is `margin` ahead of `own`.
+
+    A follower that has run ahead of its sub-target (the leader slowed, or the formation
+    deformed to a line behind it) would otherwise score best by turning round for it: f1
+    rewards pointing at it, and held candidates cannot express "ease off and let it come".
+    Aimed ahead along the track, it keeps the leader's heading and its lateral offset,
+    and f5 (the slot's track) and the slower thrust levels drop it back (not in the paper).
+    """
+    i, _ = frame(course)
+    lead = float((own - target) @ i) + margin
+    return target + i * lead if lead > 0.0 else target

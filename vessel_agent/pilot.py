@@ -25,7 +25,7 @@ from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report
-from vessel_agent import formation
+from vessel_agent import formation, route
 from vessel_agent.cas import Decision, Peer, decide
 from vessel_agent.terms import NAMES
 
@@ -66,6 +66,9 @@ class Memory:
     trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
     waited: float = 0.0  # leader: s of its own arrival given up to wait so far
+    known: frozenset[tuple[float, float, float]] = frozenset()  # fixed circles detected so far
+    route: tuple[tuple[float, float], ...] = ()  # whoever leads: its planned route, start first
+    route_at: tuple[float, int] = (-1e9, -1)  # when it was planned, and from how many known circles
 
 
 @dataclass(frozen=True)
@@ -95,12 +98,15 @@ class Pilot:
     fleet_goal: tuple[float, float] | None = None  # the leader's goal, for whoever leads
     fleet: tuple[Vessel, ...] = ()  # every vessel of the scenario (their slots)
     leader_rpm: float | None = None  # the leader's own limit n_Lm, for whoever leads
+    chart: tuple[tuple[float, float, float], ...] = ()  # the scenario's map circles, known from the start
+    area: tuple[tuple[float, float], tuple[float, float]] | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vessel_id: str) -> Pilot:
         v, lead = scenario.vessel(vessel_id), scenario.leader
         limit = lead.max_rpm if lead.max_rpm is not None else lead.model.max_rpm
-        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit)
+        chart = tuple((c.center[0], c.center[1], c.radius) for c in scenario.map_circles)
+        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit, chart, scenario.area)
 
     def line(self, slot: Slot) -> float | None:
         """How far astern `slot` sails in a line (B = 0), m; None for the paper's eq. 17."""
@@ -229,28 +235,34 @@ def remember_trail(memory: Memory, snap: Snapshot) -> Memory:
     return replace(memory, trail=trail, trail_of=snap.leader_id)
 
 
-def blocked(start: np.ndarray, end: np.ndarray, circles: np.ndarray, inflate: float) -> bool:
-    """Whether the straight line from start to end passes through a (grown) circle."""
-    if len(circles) == 0:
-        return False
-    seg = end - start
-    length2 = float(seg @ seg)
-    if length2 < 1e-9:
-        return False
-    rel = circles[:, :2] - start
-    f = np.clip((rel @ seg) / length2, 0.0, 1.0)
-    gap = np.hypot(*(rel - f[:, None] * seg).T) - circles[:, 2] - inflate
-    return bool((gap < 0.0).any())
+ROUTE_REPLAN = 20.0  # s between replans while new circles keep coming into view
+ROUTE_REFRESH = 60.0  # s after which the route is planned again anyway
+ROUTE_OFF = 80.0  # m off its route at which whoever leads plans a new one from where it is
 
 
-def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndarray, ahead: float) -> np.ndarray:
-    """The point `ahead` metres along the leader's trail past the trail point nearest to
-    `position`, or the trail's newest point: (2,)."""
-    pts = np.array([(x, y) for _, x, y in trail])
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-    nearest = int(np.argmin(np.hypot(pts[:, 0] - position[0], pts[:, 1] - position[1])))
-    goal = min(arc[nearest] + ahead, arc[-1])
-    return np.array([np.interp(goal, arc, pts[:, 0]), np.interp(goal, arc, pts[:, 1])])
+def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
+    """Add the fixed circles in view to those the vessel knows (every vessel keeps them, so
+    that whoever takes the lead after a failover plans with what it has seen)."""
+    fixed = obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else obstacles
+    seen = {(round(float(x), 1), round(float(y), 1), round(float(r), 1)) for x, y, r in fixed[:, :3]} if len(fixed) else set()
+    return memory if seen <= memory.known else replace(memory, known=memory.known | seen)
+
+
+def leader_aim(pilot: Pilot, snap: Snapshot, memory: Memory, goal: np.ndarray) -> tuple[np.ndarray, Memory]:
+    """The point whoever leads steers f1 for: `route_lookahead` along its route (planned again
+    when circles it did not know came into view, when it is far off the route, when the
+    route is old, or when it has just taken the lead), or the goal when no route is found."""
+    c, here = pilot.controller, snap.state[:2]
+    circles = sorted(set(pilot.chart) | memory.known)
+    planned, count = memory.route_at
+    path = np.array(memory.route) if len(memory.route) >= 2 else None
+    stale = snap.t - planned >= ROUTE_REFRESH or (len(circles) != count and snap.t - planned >= ROUTE_REPLAN)
+    if path is None or stale or route.off_route(path, here) > ROUTE_OFF:
+        path = route.plan(here, goal, np.array(circles, dtype=float).reshape(-1, 3), pilot.area)
+        memory = replace(memory, route=() if path is None else tuple(map(tuple, path.tolist())), route_at=(snap.t, len(circles)))
+    if path is None:
+        return goal, memory
+    return route.aim(path, here, c.route_lookahead), memory
 
 
 def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory) -> tuple[np.ndarray, float, formation.PDState, bool]:
@@ -284,13 +296,15 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
     error = formation.slot_error(own, desired, est.course)
     corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
     target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, ahead_stagger)
+    if c.formation == "track":
+        target = formation.ahead_of(target, own, est.ahead_course, formation.AIM_AHEAD)
     fixed = circles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else circles
-    if c.follow_trail and len(memory.trail) >= 2 and blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
+    if c.follow_trail and len(memory.trail) >= 2 and route.blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
         # The sub-target is behind land from here: restricted water, where the paper's
         # formation contracts to a line. Sail in the leader's wake, which is known to be
         # clear, one tracking distance ahead of the wake point nearest to this vessel.
         # (at least a cruising 6 m/s ahead, so that a stopped leader still draws it on)
-        target = along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0))
+        target = route.along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0))
     return target, b, pd_memory, False
 
 
@@ -312,7 +326,7 @@ def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memo
     if track is None:
         return None
     fixed = obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0), :3] if len(obstacles) else obstacles
-    if c.follow_trail and len(memory.trail) >= 2 and blocked(snap.state[:2], track[-1], fixed, pilot.vessel.model.length / 2.0):
+    if c.follow_trail and len(memory.trail) >= 2 and route.blocked(snap.state[:2], track[-1], fixed, pilot.vessel.model.length / 2.0):
         return None
     return track
 
@@ -410,9 +424,14 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     rpm_limit = p.max_rpm
     pd_memory = memory.pd
     reference = None
+    if c.route:
+        memory = remember_circles(memory, obstacles)
+    steer = None
     if snap.role == "leader":
         goal = v.goal if v.goal is not None else pilot.fleet_goal
         target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
+        if c.route and goal is not None:
+            steer, memory = leader_aim(pilot, snap, memory, target)
         b = 1.0
         at_end = True
         own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
@@ -454,7 +473,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         # Followers steer for sub-targets that move with the leader (and for its wake when
         # those are behind land); only whoever leads aims past circles that block its goal.
         detour = c.detour and snap.role == "leader"
-        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference)
+        aim = target if steer is None else steer
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference)
     out = Output(
         command=decision.command,
         plan=decision.plan,

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from fleet.core import formation
 from fleet.core.params import Scenario
 
 COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
@@ -38,10 +39,22 @@ def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, lea
         if busy[n]:
             last_busy = t
         quiet[n] = t - last_busy >= OPEN_WATER_QUIET and t >= OPEN_WATER_QUIET
-    changing = np.zeros(len(times), dtype=bool)
+    return quiet & ~changing(scenario, times) & (leader_gap > OPEN_WATER_GOAL_GAP)
+
+
+def changing(scenario: Scenario, times: np.ndarray) -> np.ndarray:
+    """Which ticks a formation change is under way: from a task's `at` to the end of the
+    slowest follower's window, `at + duration` or longer where "track" stretches the
+    change to what the slot's move needs (`fleet.core.formation.change_window`). (T,) bool."""
+    out = np.zeros(len(times), dtype=bool)
+    c = scenario.controller
     for task in scenario.tasks:
-        changing |= (times >= task.at) & (times <= task.at + task.duration)
-    return quiet & ~changing & (leader_gap > OPEN_WATER_GOAL_GAP)
+        end = task.at + task.duration
+        for v in scenario.vessels:
+            if v.slot is not None and v.id in task.slots:
+                end = max(end, formation.active_slots(v.id, v.slot, scenario.tasks, task.at, c)[3])
+        out |= (times >= task.at) & (times <= end)
+    return out
 
 
 def in_formation(e_open: np.ndarray, bound: float = IN_FORMATION) -> float | None:
@@ -59,19 +72,28 @@ def loops(psi_deg: np.ndarray, slack: float = LOOP_SLACK) -> int:
     furthest point; every LOOP (360 deg) it sweeps is one loop (a 750 deg spiral is two).
     Small weaves do not end a turn; a zig-zag of any length is none.
     """
+    return sum(int(sweep // LOOP) for _, _, sweep in turns(psi_deg, slack))
+
+
+def turns(psi_deg: np.ndarray, slack: float = LOOP_SLACK) -> list[tuple[int, int, float]]:
+    """Every one-way turn of a heading series as (first tick, last tick, degrees swept), in
+    either direction (`loops` counts the full circles among them). psi_deg: (T,) deg."""
     if len(psi_deg) < 2:
-        return 0
+        return []
     heading = np.degrees(np.unwrap(np.radians(np.asarray(psi_deg, dtype=float))))
-    count = 0
+    out = []
     for way in (heading, -heading):
         start = peak = float(way[0])
-        for h in way[1:]:
+        first = top = 0
+        for n, h in enumerate(way[1:], start=1):
             if h < peak - slack or h < start:
-                count += int((peak - start) // LOOP)
+                out.append((first, top, peak - start))
                 start = peak = float(h)  # turned back: a new turn starts here
-            peak = max(peak, float(h))
-        count += int((peak - start) // LOOP)
-    return count
+                first = top = n
+            if h > peak:
+                peak, top = float(h), n
+        out.append((first, top, peak - start))
+    return out
 
 
 def last_arrival(vessels: dict[str, dict]) -> float | None:

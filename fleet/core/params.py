@@ -54,7 +54,7 @@ class Weights:
     safety: float = 2.0  # f2, clearance from obstacles and peers
     stability: float = 0.3  # f3, small rudder
     rapidity: float = 2.0  # f4, keep speed
-    tracking: float = 3.0  # f5 (not in the paper): a follower stays on its slot's predicted track
+    tracking: float = 6.0  # f5 (not in the paper): a follower stays on its slot's predicted track
 
 
 @dataclass(frozen=True)
@@ -92,6 +92,8 @@ class Controller:
     change_stagger: float = 40.0  # m astern per priority rank a changing slot bulges ("track")
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
+    route: bool = True  # whoever leads steers along a route planned round the circles it knows
+    route_lookahead: float = 150.0  # m along the route ahead of the leader that its f1 aims at
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ PAUSE_F1 = 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=20.0}]'
 # follower2 into the field: its hull winds down in follower2's path
 CUT_F1 = 'faults=[{vessel="follower1", kind="pause", at=80.0, duration=120.0}]'
 RESTART_F1 = 'faults=[{vessel="follower1", kind="restart", at=80.0, duration=20.0}]'
-KILL_LEADER = 'faults=[{vessel="leader", kind="kill", at=150.0}]'
 PARTITION_F2 = 'comms.partitions=[{vessels=["follower2"], start=60.0, end=100.0}]'
 BURSTS = "comms.burst={enter=0.1, leave=0.3, loss_in_burst=0.9}"
 LINK_LOSS = 'comms.links=[{from="leader", to="follower2", loss=0.8}]'
@@ -75,12 +74,16 @@ def test_a_restarted_follower_rejoins_from_the_simulated_state(run_scenario):
     assert [e["fault"] for e in events(result, "fault")] == ["restart", "rejoin"]
 
 
-def test_leader_failover(run_scenario):
-    result, _ = run_scenario("paper-test-1", KILL_LEADER)
+@pytest.mark.parametrize("at", [50.0, 100.0, 150.0])
+def test_leader_failover(run_scenario, at):
+    # issue 10: killed inside the field (t = 50 or 100 s) the survivors used to circle its
+    # hull; the new leader now plans its route from where it is (measured: goals at
+    # 310-326 s, no collision)
+    result, _ = run_scenario("paper-test-1", f'faults=[{{vessel="leader", kind="kill", at={at}}}]')
     assert result["collisions"] == []
     change = events(result, "leader_change")
     assert change and change[0]["vessel"] == "follower1"  # priority 1
-    assert change[0]["t"] - 150.0 <= 3.0
+    assert change[0]["t"] - at <= 3.0
     assert result["vessels"]["follower1"]["reached_goal"] and result["vessels"]["follower2"]["reached_goal"]
 
 

@@ -62,18 +62,6 @@ def test_another_seed_gives_another_field(run_scenario):
     assert_safe_and_arrived(b)
 
 
-def one_way_turn(run_dir, vessel: str) -> float:
-    """The largest net turn one way of a vessel's heading over a run, deg (>= 360: a loop)."""
-    import csv
-
-    import numpy as np
-
-    with open(run_dir / "timeseries.csv") as f:
-        psi = [float(r["psi_deg"]) for r in csv.DictReader(f) if r["vessel"] == vessel]
-    unwrapped = np.degrees(np.unwrap(np.radians(psi)))
-    return float(unwrapped.max() - unwrapped.min())
-
-
 @pytest.mark.parametrize(("name", "bound"), [("paper-test-2", 25.0), ("head-on", 30.0), ("wide-slots", 10.0)])
 def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bound):
     # issue 10: before slot tracking, Test two's follower 2 had E_open 136 m, wide-slots'
@@ -84,13 +72,33 @@ def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bou
             assert v["E_open"]["mean"] < bound, f"{vid}: open-water formation error {v['E_open']['mean']} m"
 
 
+def loops_in_open_water(run_dir, vessel: str, d_r: float = 200.0) -> list[tuple[float, float]]:
+    """(start, end) s of every full circle a vessel turned with no obstacle within d_r at
+    some tick of it: a loop no hazard forced."""
+    import csv
+
+    from fleet.core.metrics import LOOP, turns
+
+    with open(run_dir / "timeseries.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["vessel"] == vessel]
+    psi = [float(r["psi_deg"]) for r in rows]
+    free = [float(r["D"]) >= d_r for r in rows]
+    return [
+        (float(rows[a]["t"]), float(rows[b]["t"]))
+        for a, b, sweep in turns(psi)
+        if sweep >= LOOP and any(free[a : b + 1])
+    ]
+
+
 @pytest.mark.parametrize("name", ["paper-test-1", "paper-test-2", "paper-test-3", "head-on", "wide-slots"])
 def test_followers_do_not_loop(run_scenario, name):
-    # issue 10: followers turned full circles (483 deg in Test two, 784 deg in Test three)
+    # issue 10: followers turned full circles in open water (483 deg in Test two, 784 deg
+    # in Test three); a loop is allowed only while an obstacle within d_r forces it (Test
+    # two's follower 2 turns one while DO1 crosses it at 45-70 s)
     result, run_dir = run_scenario(name)
     for vid, v in result["vessels"].items():
         if v["role"] == "follower":
-            assert one_way_turn(run_dir, vid) < 360.0, f"{vid} turned a full circle"
+            assert loops_in_open_water(run_dir, vid) == [], f"{vid} turned a full circle in open water"
 
 
 def test_test_three_followers_take_the_leaders_gap(run_scenario):
@@ -99,9 +107,25 @@ def test_test_three_followers_take_the_leaders_gap(run_scenario):
     assert max(v["time_to_goal"] for v in result["vessels"].values()) <= 290.0
 
 
+def test_fleet_thirty_reaches_every_goal(run_scenario):
+    # issue 10: 23 of 30 arrived in 400 s (open-water E 65-85 m), 29 of 30 with the leader's
+    # wait budget; with the leader's route all 30 (measured: last at 375 s)
+    result, _ = run_scenario("fleet-30")
+    assert_safe_and_arrived(result)
+
+
 def test_fleet_ten_reaches_every_goal(run_scenario):
     # issue 10: with eq. 17's k d cos(beta), f08 (280 m, priority 8) was sent 1716 m astern
     # in the field and did not arrive in 400 s; with the line at the fleet's smallest
-    # spacing every vessel arrives (measured: last at 355 s, least clearance 28 m)
+    # spacing every vessel arrives (measured: last at 355 s, least clearance 28 m; with the
+    # leader's route last at 292 s, least clearance 22 m)
     result, _ = run_scenario("fleet-10")
+    assert_safe_and_arrived(result)
+
+
+def test_test_one_in_a_field_that_used_to_wedge_the_fleet(run_scenario):
+    # issue 10: with this field the greedy leader squeezed through a 20 m gap at 1 m/s for
+    # 100 s and its followers wedged behind it (goals 1/3 in 400 s); the leader's route
+    # keeps to roomy water (docs/paper-notes.md, "The leader's route")
+    result, _ = run_scenario("paper-test-1", "run.seed=4")
     assert_safe_and_arrived(result)

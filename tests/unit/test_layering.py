@@ -24,7 +24,7 @@ BELOW = {
 }
 # the controller and the plant are numerical code too: they may use the core and themselves only
 PURE = {
-    "vessel_agent": ["control_set", "cost", "cas", "formation", "pilot", "peers", "terms"],
+    "vessel_agent": ["control_set", "cost", "cas", "formation", "pilot", "peers", "route", "terms"],
     "world_sim": ["obstacles", "plant", "world"],
 }
 CORE = ["fleet.core." + p.stem for p in (ROOT / "fleet" / "core").glob("*.py") if p.stem != "__init__"] + [

@@ -56,3 +56,28 @@ def test_last_arrival_is_the_latest_time_to_goal_or_none():
     assert metrics.last_arrival({"a": {"time_to_goal": 281.0}, "b": {"time_to_goal": 293.5}}) == 293.5
     assert metrics.last_arrival({"a": {"time_to_goal": 281.0}, "b": {"time_to_goal": None}}) is None
     assert metrics.last_arrival({}) is None
+
+
+def test_turns_say_where_each_one_way_turn_starts_and_ends():
+    # straight for 10 ticks, then 10 deg a tick left for 40 ticks (400 deg), then straight
+    psi = np.concatenate([np.zeros(10), np.arange(1, 41) * 10.0, np.full(10, 400.0)])
+    psi = (psi + 180.0) % 360.0 - 180.0
+    full = [(a, b, round(sweep, 6)) for a, b, sweep in metrics.turns(psi) if sweep >= metrics.LOOP]
+    assert full == [(0, 49, 400.0)]
+    assert metrics.loops(psi) == 1
+
+
+def test_open_water_leaves_out_a_stretched_formation_change():
+    # Test two's exchange at 120 s (20 s in the scenario) takes 66 s at change_rate 3 m/s
+    from pathlib import Path
+
+    from fleet.config import scenario as scenario_io
+
+    test_two = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-2.toml"
+    sc = scenario_io.load(test_two)
+    times = np.arange(0.0, 300.0, 1.0)
+    changing = metrics.changing(sc, times)
+    assert changing[120] and changing[185] and not changing[119]
+    assert not changing[195]  # the first exchange is over; the second starts at 200 s
+    paper = scenario_io.load(test_two, ['controller.formation="paper"'])
+    assert metrics.changing(paper, times)[140] and not metrics.changing(paper, times)[141]
