@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from fleet.core import metrics
+from fleet.core import encounters, metrics
 from fleet.core.params import Scenario
 from fleet.wire import secure
 from world_sim.world import Truth
 
 
 def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, float]], **extra: Any) -> dict:
-    """metrics.json as a dict: outcome, indices per vessel, comms, events, nodes."""
+    """metrics.json as a dict: outcome, indices per vessel, encounters, comms, events, nodes."""
     meta = extra.get("meta", {})
     vessels = metrics.vessel_indices(scenario, world.rows, timing, world.truth) if world.rows else {}
     for name, counters in extra.get("node_counters", {}).items():
@@ -38,6 +38,7 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
             vessels[vessel]["rejoins"] = counters.get("rejoins", 0)
             if "warmup_ms" in counters:  # compiling before the clock started: not in T
                 vessels[vessel]["warmup_s"] = counters["warmup_ms"] / 1000.0
+    pairs, colregs = encounters.evaluate(scenario, world.rows)
     comms = {"sent": 0, "delivered": 0, "dropped": 0, "rejected": 0, "latency_mean": 0.0} | extra.get("comms", {})
     result = {
         "scenario": scenario.run.name,
@@ -52,6 +53,8 @@ def summarise(scenario: Scenario, world: Any, timing: list[tuple[float, str, flo
         "collisions": world.collisions,
         "min_separation": round(world.min_separation, 4) if math.isfinite(world.min_separation) else None,
         "vessels": vessels,
+        "encounters": pairs,  # fleet/core/encounters.py: CPA, rank, situation, compliance per pair
+        "colregs": colregs,  # the counts over `encounters`
         "comms": comms,
         "node_counters": extra.get("node_counters", {}),
         "rejected": extra.get("rejected", {}),  # dropped messages: node -> key kind -> reason -> count

@@ -19,7 +19,20 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from fleet.config.tables import ANY, MISSING, NON_NEGATIVE, POSITIVE, PROBABILITY, Check, Table
-from fleet.core.params import PD, Burst, Circle, Comms, Controller, Mover, RandomField, Run, Slot, VesselModel, Weights
+from fleet.core.params import (
+    PD,
+    Burst,
+    Circle,
+    Comms,
+    Controller,
+    Evaluation,
+    Mover,
+    RandomField,
+    Run,
+    Slot,
+    VesselModel,
+    Weights,
+)
 
 __all__ = ["DEG", "ELSEWHERE", "RPM", "RULES", "SI", "Rule", "Unit", "keys", "read", "read_fields"]
 
@@ -190,6 +203,14 @@ RULES: dict[type, dict[str, Rule]] = {
         "loss": number(PROBABILITY),
         "burst": table("a table of Gilbert-Elliott burst loss"),
     },
+    Evaluation: {
+        "encounter": number(POSITIVE),
+        "near_miss": number(ANY),
+        "collision": number(ANY),
+        "alter": number(_in(0, 180, "()"), DEG),
+        "slow": number(_in(0, 1, "()")),
+        "action_range": number(POSITIVE),
+    },
 }
 # fields that refer to vessels by id or hold arrays of tables: the scenario assembles them
 ELSEWHERE: dict[type, tuple[str, ...]] = {Comms: ("links", "partitions")}
@@ -214,11 +235,19 @@ def _check_weights(t: Table, w: Weights) -> None:
         raise t.whole_error("weights >= 0, not all zero")
 
 
+def _check_evaluation(t: Table, e: Evaluation) -> None:
+    if not e.near_miss < e.encounter:
+        raise t.error("near_miss", f"a number < encounter ({e.encounter!r})", e.near_miss)
+    if not e.collision < e.near_miss:
+        raise t.error("collision", f"a number < near_miss ({e.near_miss!r})", e.collision)
+
+
 # checks across the fields of one table, run once every field has passed its own rule
 CHECKS: dict[type, Callable[[Table, Any], None]] = {
     Run: _check_run,
     Controller: _check_controller,
     Weights: _check_weights,
+    Evaluation: _check_evaluation,
 }
 
 

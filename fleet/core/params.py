@@ -208,6 +208,24 @@ class Fault:
 
 
 @dataclass(frozen=True)
+class Evaluation:
+    """How encounters are ranked and judged after a run (``[evaluation]``; fleet/core/encounters.py).
+
+    Distances are edge clearances: the centre distance less each party's size (a vessel's
+    half length, an obstacle's radius), so that a clearance below 0 is the simulator's
+    collision for vessel pairs (centres nearer than the mean length) and for obstacles (edge
+    nearer than half the length) alike.
+    """
+
+    encounter: float = 100.0  # m: a pair whose clearance at CPA is below this had an encounter
+    near_miss: float = 10.0  # m: ... below this, a near miss
+    collision: float = 0.0  # m: ... below this, a collision (0: the simulator's own criterion)
+    alter: float = 0.2617993877991494  # rad (15 deg): a course change this large is "readily apparent" (rule 8(b))
+    slow: float = 0.25  # a speed drop by this share of the speed at detection is a clear action
+    action_range: float = 150.0  # m centre distance: the give-way vessel has acted by now; the stand-on one holds until now
+
+
+@dataclass(frozen=True)
 class Run:
     name: str = "scenario"
     duration: float = 400.0
@@ -232,6 +250,7 @@ class Scenario:
     tasks: tuple[Task, ...] = ()
     comms: Comms = field(default_factory=Comms)
     faults: tuple[Fault, ...] = ()
+    evaluation: Evaluation = field(default_factory=Evaluation)
     source: str = ""  # the file it came from
     text: str = ""  # the TOML as run, overrides applied
 
