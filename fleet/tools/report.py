@@ -25,6 +25,7 @@ import numpy as np
 from fleet.config import scenario as scenario_io
 from fleet.core import metrics
 from fleet.core.params import Scenario
+from fleet.tools.encounter_figure import section as encounter_section
 from fleet.tools.figures import PANELS as PANELS  # re-exported: the number of motion snapshots
 from fleet.tools.figures import motion_figure, series_figures, snapshot_times
 from world_sim import obstacles as obstacle_field
@@ -280,6 +281,7 @@ def report(run_dir: Path) -> Path:
         *events(run),
         "",
     ]
+    lines += encounter_section(run, figures)
     if comms(run):
         lines += ["## Comms", "", *comms(run), ""]
     caption_times = ", ".join(f"({'abcdefghijklmnop'[i]}) {t:.0f} s" for i, t in enumerate(times))

@@ -20,7 +20,9 @@ NORTH = math.pi / 2  # the project's frame: courses from +x, counter-clockwise
 T = np.arange(0.0, 121.0)
 
 
-def sail(name: str, start: tuple[float, float], legs: list[tuple[float, float, float]], kind: str = VESSEL, size: float = 3.5) -> Track:
+def sail(
+    name: str, start: tuple[float, float], legs: list[tuple[float, float, float]], kind: str = VESSEL, size: float = 3.5
+) -> Track:
     """A track from (from_t, course rad, speed m/s) legs, each held from its time on: straight
     lines between ticks, as the evaluation reads them."""
     course = np.empty(len(T))
@@ -65,7 +67,15 @@ def test_cpa_of_parallel_tracks_is_their_spacing():
 
 @pytest.mark.parametrize(
     ("clearance", "expected"),
-    [(-0.01, COLLISION), (0.0, NEAR_MISS), (9.99, NEAR_MISS), (10.0, ENCOUNTER), (99.99, ENCOUNTER), (100.0, CLEAR), (400.0, CLEAR)],
+    [
+        (-0.01, COLLISION),
+        (0.0, NEAR_MISS),
+        (9.99, NEAR_MISS),
+        (10.0, ENCOUNTER),
+        (99.99, ENCOUNTER),
+        (100.0, CLEAR),
+        (400.0, CLEAR),
+    ],
 )
 def test_rank_thresholds_are_edge_clearances_below_each_bound(clearance, expected):
     assert encounters.rank(clearance, EV) == expected
@@ -265,7 +275,10 @@ def test_a_run_lists_detected_targets_and_close_vessels_and_counts_them():
 
 
 def test_a_run_with_no_rows_has_no_encounters():
-    assert encounters.evaluate(loads(SCENARIO), []) == ([], {"encounters": 0, "judged": 0, "compliant": 0, "near_misses": 0, "collisions": 0})
+    assert encounters.evaluate(loads(SCENARIO), []) == (
+        [],
+        {"encounters": 0, "judged": 0, "compliant": 0, "near_misses": 0, "collisions": 0},
+    )
 
 
 def test_course_over_ground_counts_the_drift_angle():

@@ -17,7 +17,7 @@ pytest.importorskip("matplotlib")
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PNG = b"\x89PNG\r\n\x1a\n"
-FIGURES = ("motion", "evaluation", "V", "psi", "n", "delta", "T", "D", "E")
+FIGURES = ("motion", "evaluation", "V", "psi", "n", "delta", "T", "D", "E", "encounters")
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +66,17 @@ def test_every_figure_is_a_non_empty_png(finished: Path, reported: tuple[Path, s
     assert (finished / "figures" / "motion.png").stat().st_size > 50_000  # six map panels
 
 
+def test_report_lists_every_encounter_of_the_metrics(finished: Path, reported: tuple[Path, str]) -> None:
+    _, text = reported
+    metrics = json.loads((finished / "metrics.json").read_text())
+    assert "## Encounters" in text and f"Counts: {json.dumps(metrics['colregs'])}" in text
+    assert metrics["encounters"], "Test two's movers meet the formation within 130 s"
+    rows = [line for line in text.splitlines() if line.startswith("| `")]
+    assert len(rows) == len(metrics["encounters"])
+    for row, r in zip(rows, metrics["encounters"], strict=True):
+        assert row.startswith(f"| `{r['own']}` | `{r['other']}` | ") and f"| {r['rank']} |" in row
+
+
 def test_without_a_recording_the_caption_says_there_are_no_plans(reported: tuple[Path, str]) -> None:
     _, text = reported
     assert "No predicted trajectories: the run has no recording.rrd" in text
@@ -87,6 +98,8 @@ def test_report_without_metrics_still_writes_tables(finished: Path, tmp_path: Pa
     text = report(partial).read_text()
     assert "metrics.json is missing" in text
     assert "| leader | maximum |" in text
+    # the encounters evaluated afresh from timeseries.csv: the counts the simulator wrote
+    assert f"Counts: {json.dumps(json.loads((finished / 'metrics.json').read_text())['colregs'])}" in text
 
 
 def test_a_directory_that_is_not_a_run_is_refused(tmp_path: Path) -> None:
