@@ -1,9 +1,17 @@
-"""The plant: every vessel's true state integrated at the physics step; command timeouts."""
+"""The plant: every vessel's true state integrated at the physics step; command timeouts.
+
+Undisturbed (no `[environment]`), one `rollout` per vessel over the control interval, the
+controller's own model at the fine step. Disturbed, the same rollout one physics step at a
+time, with the wind load of the step's start held over the step (`model.rollout`'s
+`external`) and the current added to x and y: u, v, r stay relative to the water (eq. 1),
+the positions are over ground. The controllers are told nothing of either.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
+from fleet.core import disturbance
 from fleet.core.model import X, Y, rollout
 from fleet.core.params import VesselModel
 
@@ -15,18 +23,44 @@ def effective_command(command: tuple[float, float], age: float, timeout: float) 
 
 
 def advance(
-    states: np.ndarray, commands: np.ndarray, models: list[VesselModel], interval: float, step: float
+    states: np.ndarray,
+    commands: np.ndarray,
+    models: list[VesselModel],
+    interval: float,
+    step: float,
+    current: np.ndarray | None = None,
+    wind: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Integrate N vessels over one control interval with commands held (eq. 1-3).
 
     states: (N, 9); commands: (N, 2) -> new states (N, 9) and positions at every physics
-    step (N, F+1, 2), F = interval / step, for collision checks between ticks.
+    step (N, F+1, 2), F = interval / step, for collision checks between ticks. current,
+    wind: (2,) m/s over ground, held over the interval, or None (the paper's plant).
     """
     new = np.empty_like(states)
     fine = np.empty((len(states), int(round(interval / step)) + 1, 2))
     for k, (state, cmd, model) in enumerate(zip(states, commands, models)):
-        traj = rollout(state, cmd[None, :], model, interval, step)[0]
+        if current is None and wind is None:
+            traj = rollout(state, cmd[None, :], model, interval, step)[0]
+        else:
+            traj = disturbed(state, cmd, model, fine.shape[1] - 1, step, current, wind)
         new[k] = traj[-1]
         new[k, 2] = np.angle(np.exp(1j * traj[-1, 2]))  # keep psi in (-pi, pi]
         fine[k] = traj[:, [X, Y]]
     return new, fine
+
+
+def disturbed(
+    state: np.ndarray, cmd: np.ndarray, model: VesselModel, steps: int, step: float, current: np.ndarray | None, wind: np.ndarray | None
+) -> np.ndarray:
+    """One vessel's states at every physics step, (steps+1, 9), under a current and a wind."""
+    c = np.zeros(2) if current is None else np.asarray(current, dtype=float)
+    w = np.zeros(2) if wind is None else np.asarray(wind, dtype=float)
+    traj = np.empty((steps + 1, 9))
+    traj[0] = state
+    for s in range(steps):
+        load = disturbance.accelerations(disturbance.wind_force(traj[s], w, c, model), model)
+        traj[s + 1] = rollout(traj[s], cmd[None, :], model, step, step, external=load)[0, -1]
+        traj[s + 1, X] += c[0] * step
+        traj[s + 1, Y] += c[1] * step
+    return traj

@@ -14,6 +14,7 @@ from fleet.core import formation, geometry
 from fleet.core.model import PSI, N, R, U, V, X, Y, course, initial_state, speed
 from fleet.core.params import Scenario
 from world_sim import plant
+from world_sim.environment import Weather
 
 
 @dataclass
@@ -50,6 +51,8 @@ class World:
         self.truth = {v.id: Truth() for v in vs}
         self.models = [v.model for v in vs]
         self.leader_id = self.scenario.leader.id
+        env = self.scenario.environment
+        self.weather = Weather(env, self.scenario.run.seed) if env.active else None
 
     def index(self, vessel: str) -> int:
         return self.ids.index(vessel)
@@ -62,8 +65,18 @@ class World:
         for j, other in enumerate(self.ids):
             if j != i and np.hypot(*(self.states[j, :2] - self.states[i, :2])) <= d_a:
                 ids.append(other)
-                rows.append((self.states[j, X], self.states[j, Y], course(self.states[j]), speed(self.states[j])))
+                rows.append((self.states[j, X], self.states[j, Y], *self.over_ground(j)))
         return ids, np.array(rows).reshape(-1, 4)
+
+    def over_ground(self, j: int) -> tuple[float, float]:
+        """Vessel j's course (rad) and speed (m/s) over ground, as a radar tracks it: its
+        velocity through the water plus the current (the same numbers without one)."""
+        s = self.states[j]
+        if self.weather is None:
+            return course(s), speed(s)
+        heading = course(s)
+        vel = speed(s) * np.array([np.cos(heading), np.sin(heading)]) + self.weather.current
+        return float(np.arctan2(vel[1], vel[0])), float(np.hypot(*vel))
 
     def desired(self, vessel: str) -> np.ndarray | None:
         """A follower's desired position around the leader's true pose now (eq. 13, 21)."""
@@ -119,7 +132,12 @@ class World:
         cmds = np.array(
             [plant.effective_command(self.truth[v].command, self.t - self.truth[v].command_t, c.command_timeout) for v in self.ids]
         )
-        new, fine = plant.advance(self.states, cmds, self.models, run.control_interval, run.physics_step)
+        if self.weather is None:
+            new, fine = plant.advance(self.states, cmds, self.models, run.control_interval, run.physics_step)
+        else:
+            weather = self.weather
+            new, fine = plant.advance(self.states, cmds, self.models, run.control_interval, run.physics_step, weather.current, weather.wind)
+            weather.advance(run.control_interval)
         times = np.linspace(0.0, run.control_interval, fine.shape[1])
         moving = geometry.move(obstacles, times)  # (F+1, M, 3)
         for i, vessel in enumerate(self.ids):

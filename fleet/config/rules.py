@@ -19,7 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from fleet.config.tables import ANY, MISSING, NON_NEGATIVE, POSITIVE, PROBABILITY, Check, Table
-from fleet.core.params import PD, Burst, Circle, Comms, Controller, Mover, RandomField, Run, Slot, VesselModel, Weights
+from fleet.core.params import PD, Burst, Circle, Colregs, Comms, Controller, Environment, Mover, RandomField, Run, Slot, VesselModel, Weights
 
 __all__ = ["DEG", "ELSEWHERE", "RPM", "RULES", "SI", "Rule", "Unit", "keys", "read", "read_fields"]
 
@@ -107,6 +107,11 @@ RULES: dict[type, dict[str, Rule]] = {
         "rpm_rate": number(POSITIVE, RPM),
         "delta_rate": number(POSITIVE, DEG),
         "yaw_sign": number(Check("+1 or -1", lambda x: x in (1.0, -1.0))),
+        "frontal_area": number(NON_NEGATIVE),
+        "lateral_area": number(NON_NEGATIVE),
+        "wind_cx": number(NON_NEGATIVE),
+        "wind_cy": number(NON_NEGATIVE),
+        "wind_cn": number(ANY),
     },
     PD: {
         "kp": number(NON_NEGATIVE),
@@ -120,6 +125,14 @@ RULES: dict[type, dict[str, Rule]] = {
         "stability": number(NON_NEGATIVE),
         "rapidity": number(NON_NEGATIVE),
         "tracking": number(NON_NEGATIVE),
+        "colregs": number(NON_NEGATIVE),
+    },
+    Colregs: {
+        "cpa_distance": number(POSITIVE),
+        "cpa_time": number(POSITIVE),
+        "act_time": number(NON_NEGATIVE),
+        "turn_scale": number(_in(0, 180, "(]"), DEG),
+        "pass_distance": number(NON_NEGATIVE),
     },
     Controller: {
         "horizon": number(POSITIVE),
@@ -151,6 +164,17 @@ RULES: dict[type, dict[str, Rule]] = {
         "wait_budget": number(NON_NEGATIVE),
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
+        "colregs": table("a table of COLREGs term settings"),
+        "estimate_current": FLAG,
+        "estimate_time": number(POSITIVE),
+    },
+    Environment: {
+        "current_speed": number(NON_NEGATIVE),
+        "current_direction": number(ANY, DEG),
+        "current_sigma": number(NON_NEGATIVE),
+        "current_tau": number(POSITIVE),
+        "wind_speed": number(NON_NEGATIVE),
+        "wind_direction": number(ANY, DEG),
     },
     Run: {
         "name": NAME,

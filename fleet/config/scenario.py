@@ -24,7 +24,7 @@ from fleet.config import sections
 from fleet.config.rules import read
 from fleet.config.tables import ScenarioError, Table, show
 from fleet.config.writer import dumps
-from fleet.core.params import Controller, Run, Scenario, VesselModel
+from fleet.core.params import Controller, Environment, Run, Scenario, VesselModel
 
 __all__ = ["DEFAULT_AREA", "ScenarioError", "dumps", "load", "loads"]
 
@@ -86,6 +86,7 @@ def _build(raw: dict[str, Any], file: str, base_dir: Path, limits: caps.Limits |
     tasks = sections.tasks(root, followers)
     comms = sections.comms(root.table("comms"), ids)
     faults = sections.faults(root, ids)
+    environment = _section(root, "environment", Environment)
     root.done()
     scenario = Scenario(
         run=run,
@@ -100,6 +101,7 @@ def _build(raw: dict[str, Any], file: str, base_dir: Path, limits: caps.Limits |
         tasks=tasks,
         comms=comms,
         faults=faults,
+        environment=environment,
         source=file,
     )
     if limits is not None:

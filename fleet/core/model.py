@@ -154,11 +154,16 @@ def rollout(
     step: float,
     ramp_from: float | None = None,
     interval: float = 1.0,
+    external: np.ndarray | None = None,
 ) -> np.ndarray:
     """Predict the state under each command held for `duration` (eq. 1-3).
 
     x0: (9,) present state; cmds: (K, 2) of (delta rad, n r/min); step: s, with
     S = round(duration / step) steps -> (K, S+1, 9), index 0 being x0.
+
+    external: (3,) extra accelerations of surge, sway and yaw (force over m11, m22, m33),
+    held over the call: the plant's wind load (`fleet.core.disturbance`). With it the numpy
+    reference runs; without it (every prediction) nothing of the arithmetic changes.
 
     With numba, one compiled call (`fleet.core.kernels.rollout`) does the same arithmetic as
     the numpy reference `_rollout_numpy`, about 9 times faster at 99 candidates.
@@ -169,6 +174,8 @@ def rollout(
     h = duration / s_count
     half = np.arange(2 * s_count + 1) * (h / 2.0)  # (2S+1,) times of every RK stage
     n_t, dr_t, drd_t = actuators(x0, cmds, p, half, ramp_from, interval)
+    if external is not None:
+        return _rollout_numpy(x0, h, n_t, dr_t, drd_t, p, np.asarray(external, dtype=float))
     if not kernels.AVAILABLE:
         return _rollout_numpy(x0, h, n_t, dr_t, drd_t, p)
     damping = np.array([p.d11 / p.m11, p.d22 / p.m22, p.d33 / p.m33])
@@ -191,10 +198,13 @@ def rollout(
     )
 
 
-def _rollout_numpy(x0: np.ndarray, h: float, n_t: np.ndarray, dr_t: np.ndarray, drd_t: np.ndarray, p: VesselModel) -> np.ndarray:
+def _rollout_numpy(
+    x0: np.ndarray, h: float, n_t: np.ndarray, dr_t: np.ndarray, drd_t: np.ndarray, p: VesselModel, external: np.ndarray | None = None
+) -> np.ndarray:
     """`rollout` in numpy, batched over candidates with a loop over time: the reference.
 
-    n_t, dr_t, drd_t: (K, 2S+1) actuator profiles at every RK stage time (`actuators`).
+    n_t, dr_t, drd_t: (K, 2S+1) actuator profiles at every RK stage time (`actuators`);
+    external: (3,) accelerations added to the thrust terms, or None.
     """
     k_count = n_t.shape[0]
     s_count = (n_t.shape[1] - 1) // 2
@@ -204,6 +214,8 @@ def _rollout_numpy(x0: np.ndarray, h: float, n_t: np.ndarray, dr_t: np.ndarray, 
     sin_dr = thrust_t * np.sin(dr_t)
     force[1] = sin_dr / p.m22
     force[2] = p.yaw_sign * sin_dr * (p.length / 2.0) / p.m33
+    if external is not None:
+        force += external[:, None, None]
 
     coriolis = np.array([p.m22 / p.m11, -p.m11 / p.m22, (p.m11 - p.m22) / p.m33])[:, None]
     damping = np.array([p.d11 / p.m11, p.d22 / p.m22, p.d33 / p.m33])[:, None]

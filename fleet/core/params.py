@@ -33,6 +33,13 @@ class VesselModel:
     rpm_rate: float = 400.0  # r/min per s
     delta_rate: float = 0.08726646259971647  # rad/s (5 deg/s)
     yaw_sign: float = 1.0  # +1: the paper's tau_r = +T sin(d_r) L/2 (a bow pod); -1 a stern pod
+    # Windage (not in the paper; the plant only, `fleet.core.disturbance`): a 7 m open USV
+    # with a low console, about 1.4 m of freeboard and superstructure over 7 m.
+    frontal_area: float = 3.0  # m^2, A_F
+    lateral_area: float = 10.0  # m^2, A_L
+    wind_cx: float = 0.6  # surge coefficient c_x (Fossen's range 0.5-0.9)
+    wind_cy: float = 0.8  # sway coefficient c_y (0.7-0.95)
+    wind_cn: float = 0.1  # yaw coefficient c_n (0.05-0.2), moment arm L
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,24 @@ class Weights:
     stability: float = 0.3  # f3, small rudder
     rapidity: float = 2.0  # f4, keep speed
     tracking: float = 3.0  # f5 (not in the paper): a follower stays on its slot's predicted track
+    colregs: float = 0.0  # f6 (not in the paper): the COLREGs rules 13-17 against target ships; 0 = off
+
+
+@dataclass(frozen=True)
+class Colregs:
+    """Settings of the COLREGs term f6 (`vessel_agent.colregs`); its weight is `Weights.colregs`.
+
+    A moving obstacle is a target ship when its CPA from the present states is nearer than
+    `cpa_distance` (hull to edge) within `cpa_time`; the risk rises linearly to 1 as either
+    shrinks to 0. A stand-on vessel keeps course and speed until the CPA is `act_time`
+    away (rule 17 (b): the target here never gives way), then acts, never to port.
+    """
+
+    cpa_distance: float = 150.0  # m
+    cpa_time: float = 120.0  # s
+    act_time: float = 45.0  # s
+    turn_scale: float = 0.5235987755982988  # rad (30 deg): a course change this large violates fully
+    pass_distance: float = 50.0  # m: overtaking, closer than this at the CPA pays
 
 
 @dataclass(frozen=True)
@@ -92,6 +117,9 @@ class Controller:
     change_stagger: float = 40.0  # m astern per priority rank a changing slot bulges ("track")
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
+    colregs: Colregs = field(default_factory=Colregs)
+    estimate_current: bool = False  # each vessel estimates its drift from its own motion and adds it to its rollouts
+    estimate_time: float = 20.0  # s: the time constant of that estimate's low-pass filter
 
 
 @dataclass(frozen=True)
@@ -208,6 +236,30 @@ class Fault:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """Disturbances of the plant (`world_sim.plant`); no controller is told of them.
+
+    Directions are where the water and the air move *towards*, in the project frame (from
+    +x, counter-clockwise), for both: a wind "from the north" in the meteorological sense has
+    direction -90 deg here. The current is `current_speed` along `current_direction` plus a
+    first-order Gauss-Markov part, each component with stationary standard deviation
+    `current_sigma` and time constant `current_tau`, seeded from `Run.seed`.
+    """
+
+    current_speed: float = 0.0  # m/s
+    current_direction: float = 0.0  # rad
+    current_sigma: float = 0.0  # m/s
+    current_tau: float = 300.0  # s
+    wind_speed: float = 0.0  # m/s, the true wind at the hull
+    wind_direction: float = 0.0  # rad
+
+    @property
+    def active(self) -> bool:
+        """Whether anything disturbs the plant (else the plant is the paper's, bit for bit)."""
+        return self.current_speed > 0.0 or self.current_sigma > 0.0 or self.wind_speed > 0.0
+
+
+@dataclass(frozen=True)
 class Run:
     name: str = "scenario"
     duration: float = 400.0
@@ -232,6 +284,7 @@ class Scenario:
     tasks: tuple[Task, ...] = ()
     comms: Comms = field(default_factory=Comms)
     faults: tuple[Fault, ...] = ()
+    environment: Environment = field(default_factory=Environment)
     source: str = ""  # the file it came from
     text: str = ""  # the TOML as run, overrides applied
 
