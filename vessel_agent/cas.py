@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -118,6 +118,8 @@ def decide(
 
     objective = terms.Objective.of(c, p)
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference)
+    if objective.colregs:  # the target ships: moving obstacles (peers are never among them)
+        ctx = replace(ctx, targets=near[np.hypot(near[:, 3], near[:, 4]) > 0.0])
     ctx = terms.measure(ctx, objective.sources)
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)

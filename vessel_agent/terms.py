@@ -22,8 +22,8 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from fleet.core.params import Controller, VesselModel, Weights
-from vessel_agent import cost
+from fleet.core.params import Colregs, Controller, VesselModel, Weights
+from vessel_agent import colregs, cost
 
 NAMES = tuple(f.name for f in fields(Weights))  # every term, in the order J adds them up
 
@@ -38,7 +38,9 @@ class Context:
     peers' predicted centres, peer_radii: (P,) m (hull plus `peer_margin`); aim: (2,) m the
     point f1 steers for; own_radius: m; reference: (S+1, 2) m where a follower's slot will
     be at those times, or None (the leader; the paper's formulation); clearance: each source's distance (K,) m by the
-    source's name, filled in by `measure`.
+    source's name, filled in by `measure`; targets: (T, 5) x, y, radius, vx, vy of the
+    detected moving obstacles now (the COLREGs term's target ships; filled in only when
+    that term is on).
     """
 
     rollouts: np.ndarray
@@ -52,6 +54,7 @@ class Context:
     own_radius: float
     reference: np.ndarray | None = None
     clearance: Mapping[str, np.ndarray] = field(default_factory=dict)
+    targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
 
 
 class Source(Protocol):
@@ -176,6 +179,18 @@ class Tracking:
 
 
 @dataclass(frozen=True)
+class ColregsTerm:
+    """f6 (not in the paper): 1 - sum of risk * violation of the rules 13-17 over the target
+    ships (`vessel_agent.colregs`): Context -> (K,), 1 everywhere with no target at risk."""
+
+    name: ClassVar[str] = "colregs"
+    settings: Colregs
+
+    def score(self, ctx: Context) -> np.ndarray:
+        return colregs.score(ctx.rollouts, ctx.times, ctx.targets, ctx.own_radius, self.settings)
+
+
+@dataclass(frozen=True)
 class Pruning:
     """Eq. 9: a candidate is kept if its stop distance fits in its true clearance, the least
     distance of every source (a peer at its full distance, unscaled): Context -> (K,) bool."""
@@ -202,8 +217,15 @@ class Objective:
     def of(cls, c: Controller, p: VesselModel) -> Objective:
         """The paper's objective with this project's readings, from the controller and the hull."""
         sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
-        terms = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
+        terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
+        if c.weights.colregs > 0.0:  # off, it is not even evaluated: the paper's J, bit for bit
+            terms += (ColregsTerm(c.colregs),)
         return cls(sources, terms, Pruning(p, sources), c.weights)
+
+    @property
+    def colregs(self) -> bool:
+        """Whether the COLREGs term is on (its context needs the target ships)."""
+        return any(t.name == ColregsTerm.name for t in self.terms)
 
 
 def scores(terms: tuple[Term, ...], ctx: Context) -> dict[str, np.ndarray]:
@@ -215,8 +237,11 @@ def combine(scores: Mapping[str, np.ndarray], weights: Weights, keep: np.ndarray
     """J = sum_i w_i f_i / sum f_i, each term with the weight of its name (eq. 10-11): -> (K,).
 
     The terms are added in the order of `NAMES` whatever the order of `scores`, so that J is
-    the same to the last bit. Pruned candidates score -inf.
+    the same to the last bit. A term with weight 0 may be left out (the COLREGs term when
+    off); every other must be there. Pruned candidates score -inf.
     """
-    if set(scores) != set(NAMES):
+    needed = {n for n in NAMES if getattr(weights, n) != 0.0} | {n for n in NAMES if n != ColregsTerm.name}
+    if not set(scores) <= set(NAMES) or not needed <= set(scores):
         raise ValueError(f"scores {sorted(scores)} do not match the weights {sorted(NAMES)}")
-    return cost.score([scores[n] for n in NAMES], [getattr(weights, n) for n in NAMES], keep)
+    names = [n for n in NAMES if n in scores]
+    return cost.score([scores[n] for n in names], [getattr(weights, n) for n in names], keep)

@@ -1,5 +1,6 @@
 """Each cost term and clearance source on a tiny hand-made batch, against numbers worked by hand."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -149,15 +150,27 @@ def test_combine_refuses_a_term_without_a_weight():
 
 def test_the_objective_has_every_weighted_term_once():
     objective = terms.Objective.of(Controller(), P)
-    assert tuple(t.name for t in objective.terms) == terms.NAMES == ("attainability", "safety", "stability", "rapidity", "tracking")
+    assert terms.NAMES == ("attainability", "safety", "stability", "rapidity", "tracking", "colregs")
+    # the COLREGs term is off by default, and then not even in the objective
+    assert tuple(t.name for t in objective.terms) == terms.NAMES[:-1] and not objective.colregs
     assert tuple(s.name for s in objective.sources) == ("obstacles", "peers")
+    on = terms.Objective.of(dataclasses.replace(Controller(), weights=Weights(colregs=1.0)), P)
+    assert tuple(t.name for t in on.terms) == terms.NAMES and on.colregs
+
+
+def test_combine_needs_the_colregs_score_only_when_it_weighs():
+    keep = np.array([True, True])
+    with pytest.raises(ValueError, match="do not match"):
+        terms.combine(SCORES, Weights(colregs=1.0), keep)
+    with_zero = terms.combine({**SCORES, "colregs": np.array([1.0, 0.0])}, Weights(), keep)
+    assert with_zero.tobytes() == terms.combine(SCORES, Weights(), keep).tobytes()
 
 
 def test_a_decision_reports_its_terms_by_name():
     state = initial_state(0.0, 0.0, 0.0)
     state[U], state[8] = 5.0, 2000.0
     d = cas.decide(state, (0.0, 2000.0), np.array([500.0, 0.0]), np.zeros((0, 5)), [], P, Controller(), 1.0)
-    assert tuple(d.terms) == terms.NAMES
+    assert tuple(d.terms) == terms.NAMES[:-1]  # the COLREGs term is off
     # open water: nothing to clear, so f2 = d_r = 200 m and eq. 9 prunes nothing
     assert d.do == d.terms["safety"] == 200.0
     assert d.pruned == 0 and not d.fallback

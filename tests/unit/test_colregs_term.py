@@ -1,0 +1,96 @@
+"""The COLREGs term f6 (vessel_agent.colregs): candidates that break the rule of the
+situation score worse, weighted by the risk; off, it is not evaluated."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from fleet.core import colregs as rules
+from fleet.core.model import PSI, U, initial_state, rollout
+from fleet.core.params import Colregs, Controller, VesselModel, Weights
+from vessel_agent import cas, colregs
+
+P = VesselModel()
+S = Colregs()
+PORT, STARBOARD, AHEAD = 0.2, -0.2, 0.0  # steering commands: + turns counter-clockwise, to port
+
+
+def own(speed: float = 8.0) -> np.ndarray:
+    state = initial_state(0.0, 0.0, 0.0)  # heading +x
+    state[U], state[8] = speed, 3000.0
+    return state
+
+
+def batch(state: np.ndarray, deltas=(PORT, AHEAD, STARBOARD), rpm: float = 3000.0) -> tuple[np.ndarray, np.ndarray]:
+    cmds = np.array([[d, rpm] for d in deltas])
+    traj = rollout(state, cmds, P, 15.0, 0.5)
+    return traj, np.linspace(0.0, 15.0, traj.shape[1])
+
+
+def mover(x: float, y: float, course_deg: float, speed: float, radius: float = 20.0) -> np.ndarray:
+    c = math.radians(course_deg)
+    return np.array([x, y, radius, speed * math.cos(c), speed * math.sin(c)])
+
+
+def test_head_on_a_port_turn_scores_worse_than_a_starboard_turn():
+    target = mover(600.0, 5.0, 180.0, 8.0)
+    assert colregs.situation(own(), target, 3.5, S)[0] == rules.HEAD_ON
+    traj, times = batch(own())
+    port, ahead, starboard = colregs.score(traj, times, target[None, :], 3.5, S)
+    assert port < ahead < starboard <= 1.0
+    assert starboard > 0.8 and port < 0.5  # the risk is near 1 (CPA 5 m in 37 s)
+
+
+def test_give_way_crossing_ahead_of_the_bow_scores_worse_than_passing_astern():
+    # a target on the starboard bow crossing from right to left (courses: 90 deg is +y)
+    target = mover(300.0, -300.0, 90.0, 8.0)
+    assert colregs.situation(own(), target, 3.5, S)[0] == rules.GIVE_WAY
+    traj, times = batch(own(), deltas=(AHEAD, STARBOARD), rpm=3000.0)
+    ahead, starboard = colregs.score(traj, times, target[None, :], 3.5, S)
+    assert starboard > ahead  # turning to starboard passes astern of it
+    # at full speed ahead own would cross its bow; slowing right down passes astern
+    fast, slow = batch(own(), deltas=(AHEAD,), rpm=4000.0), batch(own(), deltas=(AHEAD,), rpm=1000.0)
+    assert colregs.score(*slow, target[None, :], 3.5, S)[0] > colregs.score(*fast, target[None, :], 3.5, S)[0]
+
+
+def test_stand_on_keeps_course_and_speed_until_the_cpa_is_near_then_never_turns_to_port():
+    far = mover(700.0, 700.0, -90.0, 8.0)  # on the port bow, crossing to starboard, CPA ~ 88 s away
+    kind, risk, t_cpa = colregs.situation(own(), far, 3.5, S)
+    assert kind == rules.STAND_ON and risk > 0.0 and t_cpa > S.act_time
+    traj, times = batch(own())
+    port, ahead, starboard = colregs.score(traj, times, far[None, :], 3.5, S)
+    assert ahead > port and ahead > starboard
+    near = mover(240.0, 240.0, -90.0, 8.0)  # the same encounter 30 s on, CPA ~ 30 s away
+    kind, _, t_cpa = colregs.situation(own(), near, 3.5, S)
+    assert kind == rules.STAND_ON and t_cpa < S.act_time
+    port, ahead, starboard = colregs.score(traj, times, near[None, :], 3.5, S)
+    assert port < ahead == starboard == pytest.approx(1.0)
+
+
+def test_no_risk_no_cost():
+    traj, times = batch(own())
+    opening = mover(-300.0, 0.0, 180.0, 8.0)  # astern and going away
+    wide = mover(600.0, 400.0, 180.0, 8.0)  # head-on courses, 400 m apart abeam
+    still = mover(300.0, 0.0, 0.0, 0.0)  # a fixed circle is no ship
+    assert colregs.score(traj, times, np.array([opening, wide, still]), 3.5, S).tolist() == [1.0, 1.0, 1.0]
+
+
+def test_the_risk_grows_as_the_cpa_closes():
+    risks = [colregs.situation(own(), mover(x, 10.0, 180.0, 8.0), 3.5, S)[1] for x in (2000.0, 1500.0, 1000.0, 500.0)]
+    assert risks == sorted(risks) and risks[0] == 0.0 and risks[-1] > 0.7
+
+
+def test_a_decision_with_the_term_on_turns_to_starboard_head_on():
+    c = dataclasses.replace(Controller(), weights=dataclasses.replace(Controller().weights, colregs=2.0))
+    target = mover(450.0, 10.0, 180.0, 8.0)  # nearly dead ahead, a little to port
+    d_on = cas.decide(own(), (0.0, 3000.0), np.array([2000.0, 0.0]), target[None, :], [], P, c, 1.0)
+    d_off = cas.decide(own(), (0.0, 3000.0), np.array([2000.0, 0.0]), target[None, :], [], P, Controller(), 1.0)
+    assert d_on.command[0] < 0.0 <= d_off.command[0]  # on: starboard; off: the paper's J holds on
+    assert d_on.terms["colregs"] > 0.9
+    assert "colregs" not in d_off.terms
+
+
+def test_the_term_is_off_by_default():
+    assert Weights().colregs == 0.0
