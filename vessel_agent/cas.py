@@ -10,6 +10,7 @@ from fleet.core import geometry
 from fleet.core.model import X, Y, rollout, steady_surge
 from fleet.core.params import Controller, VesselModel
 from vessel_agent import control_set, cost, terms
+from vessel_agent import drift as drift_estimate
 
 
 @dataclass(frozen=True)
@@ -93,20 +94,31 @@ def decide(
     n_max: float | None = None,
     detour: bool = False,
     reference: np.ndarray | None = None,
+    drift: np.ndarray | None = None,
+    rudder_bias: float = 0.0,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
     state: (9,); target: (2,) m; obstacles: (M, 5) detected circles with velocities;
     peers: internal obstacles (followers only); n_max: the leader's thrust limit (eq. 20);
     reference: (S+1, 2) a follower's slot at the rollout's times (f5), which also adds the
-    slower thrust levels to the control set. One rollout of the K candidates is scored by every term of `terms.Objective`.
+    slower thrust levels to the control set; drift: (2,) m/s the vessel's own estimate of
+    its drift over ground (`vessel_agent.drift`), added to every rollout, or None;
+    rudder_bias: rad the rollouts add to every steering command and to the gear, for the
+    yaw moment the model misses (`vessel_agent.drift.rudder_bias`). One
+    rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
     if reference is not None:
         cmds = np.concatenate([cmds, control_set.slower(last_command[0], last_command[1], p, c, interval, c.speed_levels)])
     ramp_from = last_command[0] if c.steering == "ramp" else None
-    traj = rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)  # (K, S+1, 9)
+    if rudder_bias == 0.0:
+        traj = rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)  # (K, S+1, 9)
+    else:
+        traj = drift_estimate.biased_rollout(state, cmds, p, c, ramp_from, interval, rudder_bias)
     times = np.linspace(0.0, c.horizon, traj.shape[1])
+    if drift is not None:
+        traj = drift_estimate.shift(traj, times, drift)
     own_radius = p.length / 2.0
     reach = max(steady_surge(p.max_rpm, p), float(np.hypot(state[3], state[4]))) * c.horizon
     near = relevant(obstacles, state[:2], reach, c.safety_range)
@@ -117,7 +129,7 @@ def decide(
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
 
     objective = terms.Objective.of(c, p)
-    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)
         ctx = replace(ctx, targets=near[np.hypot(near[:, 3], near[:, 4]) > 0.0])
     ctx = terms.measure(ctx, objective.sources)

@@ -15,14 +15,21 @@ from fleet.core.model import PSI, U, V, X, Y, stop_distance
 from fleet.core.params import VesselModel
 
 
-def attainability(traj: np.ndarray, target: np.ndarray) -> np.ndarray:
+def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
     """f1 = pi - theta at the end of each rollout (eq. 8): (K, S+1, 9), (2,) -> (K,).
 
     theta is the angle between the predicted course over ground and the bearing from the
-    predicted position to the target, wrapped to [0, pi].
+    predicted position to the target, wrapped to [0, pi]. drift: (2,) m/s added to the
+    velocity through the water for the course over ground, or None (the paper's: none).
     """
     end = traj[:, -1]
-    course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    if drift is None:
+        course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    else:
+        cos_p, sin_p = np.cos(end[:, PSI]), np.sin(end[:, PSI])
+        vx = end[:, U] * cos_p - end[:, V] * sin_p + drift[0]
+        vy = end[:, U] * sin_p + end[:, V] * cos_p + drift[1]
+        course = np.arctan2(vy, vx)
     bearing = np.arctan2(target[1] - end[:, Y], target[0] - end[:, X])
     theta = np.abs(np.angle(np.exp(1j * (bearing - course))))
     return np.pi - theta

@@ -33,6 +33,7 @@ from fleet.wire.bus import Bus
 from fleet.wire.faults import Fate, FaultLayer
 from fleet.wire.inbox import Inbox, Liveliness
 from fleet.wire.validate import Validator
+from vessel_agent import drift as drift_estimate
 from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
@@ -242,6 +243,8 @@ class Agent:
             self.counters[f"peer_{mode}"] += 1
         self.counters["fallback"] += int(out.fallback)
         x = snap.state
+        # over ground when the vessel estimates its drift; else through the water, as the paper
+        crs, spd = (course(x), speed(x)) if out.drift is None else drift_estimate.over_ground(x, out.drift)
         report = messages.Report(
             sender=self.id,
             k=k,
@@ -249,8 +252,8 @@ class Agent:
             role=snap.role,
             x=float(x[0]),
             y=float(x[1]),
-            course=course(x),
-            speed=speed(x),
+            course=crs,
+            speed=spd,
             n=float(x[8]),
             arrived=out.arrived,
             plan=out.plan,

@@ -25,6 +25,7 @@ from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report
+from vessel_agent import drift as drift_estimate
 from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
 from vessel_agent.terms import NAMES
@@ -66,6 +67,7 @@ class Memory:
     trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
     waited: float = 0.0  # leader: s of its own arrival given up to wait so far
+    drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,7 @@ class Output:
     fallback: bool
     peer_modes: dict[str, str]
     rpm_limit: float
+    drift: tuple[float, float] | None = None  # the drift estimate used, m/s (`estimate_current`)
 
 
 @dataclass(frozen=True)
@@ -404,6 +407,10 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     snap = guarded(snap)
     c, v = pilot.controller, pilot.vessel
     p = v.model
+    drift = None
+    if c.estimate_current:
+        memory = replace(memory, drift=drift_estimate.update(memory.drift, snap.t, snap.state, memory.last_command, p, c, pilot.interval))
+        drift = np.array(memory.drift.value)
     obstacles = detected(snap.obstacles, snap.state[:2], c)
     peers: list[Peer] = []
     modes: dict[str, str] = {}
@@ -454,7 +461,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         # Followers steer for sub-targets that move with the leader (and for its wake when
         # those are behind land); only whoever leads aims past circles that block its goal.
         detour = c.detour and snap.role == "leader"
-        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference)
+        bias = 0.0 if drift is None else drift_estimate.rudder_bias(snap.state, memory.drift.yaw, p)
+        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias)
     out = Output(
         command=decision.command,
         plan=decision.plan,
@@ -465,5 +473,6 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         fallback=decision.fallback,
         peer_modes=modes,
         rpm_limit=rpm_limit,
+        drift=None if drift is None else memory.drift.value,
     )
     return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)  # trail kept

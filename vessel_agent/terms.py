@@ -55,6 +55,7 @@ class Context:
     reference: np.ndarray | None = None
     clearance: Mapping[str, np.ndarray] = field(default_factory=dict)
     targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
 
 
 class Source(Protocol):
@@ -122,12 +123,13 @@ def measure(ctx: Context, sources: tuple[Source, ...]) -> Context:
 @dataclass(frozen=True)
 class Attainability:
     """f1 = pi - theta at the end of each rollout, theta the angle from the course over
-    ground to the bearing of `Context.aim` (eq. 8): Context -> (K,) rad."""
+    ground (the drift estimate's included, when there is one) to the bearing of
+    `Context.aim` (eq. 8): Context -> (K,) rad."""
 
     name: ClassVar[str] = "attainability"
 
     def score(self, ctx: Context) -> np.ndarray:
-        return cost.attainability(ctx.rollouts, ctx.aim)
+        return cost.attainability(ctx.rollouts, ctx.aim, ctx.drift)
 
 
 @dataclass(frozen=True)

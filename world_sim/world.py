@@ -79,12 +79,16 @@ class World:
         return float(np.arctan2(vel[1], vel[0])), float(np.hypot(*vel))
 
     def desired(self, vessel: str) -> np.ndarray | None:
-        """A follower's desired position around the leader's true pose now (eq. 13, 21)."""
+        """A follower's desired position around the leader's true pose now (eq. 13, 21): its
+        position and its course over ground."""
         v = self.scenario.vessel(vessel)
         if v.slot is None or vessel == self.leader_id:
             return None
-        lead = self.states[self.index(self.leader_id)]
-        return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], course(lead), self.scenario.controller)
+        i = self.index(self.leader_id)
+        lead = self.states[i]
+        # around the leader's course over ground (its course through the water, undisturbed)
+        heading = course(lead) if self.weather is None else self.over_ground(i)[0]
+        return formation.desired_position(vessel, v.slot, self.scenario.tasks, self.t, lead[:2], heading, self.scenario.controller)
 
     def record(self, obstacles: np.ndarray, targets: dict[str, tuple[float, float]]) -> None:
         """Append this tick's rows (t then vessel order; columns as `fleet.core.metrics.COLUMNS`)

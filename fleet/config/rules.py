@@ -19,7 +19,21 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from fleet.config.tables import ANY, MISSING, NON_NEGATIVE, POSITIVE, PROBABILITY, Check, Table
-from fleet.core.params import PD, Burst, Circle, Colregs, Comms, Controller, Environment, Mover, RandomField, Run, Slot, VesselModel, Weights
+from fleet.core.params import (
+    PD,
+    Burst,
+    Circle,
+    Colregs,
+    Comms,
+    Controller,
+    Environment,
+    Mover,
+    RandomField,
+    Run,
+    Slot,
+    VesselModel,
+    Weights,
+)
 
 __all__ = ["DEG", "ELSEWHERE", "RPM", "RULES", "SI", "Rule", "Unit", "keys", "read", "read_fields"]
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fleet.core import colregs as rules
-from fleet.core.model import PSI, U, initial_state, rollout
+from fleet.core.model import U, initial_state, rollout
 from fleet.core.params import Colregs, Controller, VesselModel, Weights
 from vessel_agent import cas, colregs
 

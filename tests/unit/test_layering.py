@@ -24,8 +24,8 @@ BELOW = {
 }
 # the controller and the plant are numerical code too: they may use the core and themselves only
 PURE = {
-    "vessel_agent": ["control_set", "cost", "cas", "formation", "pilot", "peers", "terms"],
-    "world_sim": ["obstacles", "plant", "world"],
+    "vessel_agent": ["control_set", "colregs", "cost", "cas", "drift", "formation", "pilot", "peers", "terms"],
+    "world_sim": ["environment", "obstacles", "plant", "world"],
 }
 CORE = ["fleet.core." + p.stem for p in (ROOT / "fleet" / "core").glob("*.py") if p.stem != "__init__"] + [
     f"{pkg}.{m}" for pkg, mods in PURE.items() for m in mods if (ROOT / pkg / f"{m}.py").exists()
