@@ -131,6 +131,7 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
             ax.plot(
                 s["x"][k], s["y"][k], marker=(3, 0, s["psi_deg"][k] - 90.0), ms=9, color=color, mec="black", mew=0.5, zorder=7
             )
+        _draw_environment(ax, sc)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
@@ -146,6 +147,38 @@ def motion_figure(run: Run, path: Path, times: list[float] | None = None) -> Pat
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+CURRENT_COLOR = (0.1, 0.35, 0.85)
+WIND_COLOR = (0.45, 0.45, 0.45)
+
+
+def environment_arrows(sc: Any) -> list[tuple[str, float, float, tuple[float, ...]]]:
+    """The disturbance field as (label, direction rad, length share, colour) arrows: the
+    current's constant part and the wind, each where it moves towards; [] without either."""
+    env = sc.environment
+    out = []
+    if env.current_speed > 0.0 or env.current_sigma > 0.0:
+        spread = f" ± {env.current_sigma:.2g} (τ {env.current_tau:.0f} s)" if env.current_sigma > 0.0 else ""
+        out.append((f"current {env.current_speed:.2g} m/s{spread}", env.current_direction, 1.0, CURRENT_COLOR))
+    if env.wind_speed > 0.0:
+        out.append((f"wind {env.wind_speed:.3g} m/s", env.wind_direction, 1.0, WIND_COLOR))
+    return out
+
+
+def _draw_environment(ax: Any, sc: Any) -> None:
+    """Arrows for the current and the wind in the panel's upper left corner (axes fraction)."""
+    for n, (label, direction, share, color) in enumerate(environment_arrows(sc)):
+        cx, cy = 0.1 + 0.17 * n, 0.9
+        dx, dy = 0.06 * share * math.cos(direction), 0.06 * share * math.sin(direction)
+        ax.annotate(
+            "",
+            xy=(cx + dx, cy + dy),
+            xytext=(cx - dx, cy - dy),
+            xycoords="axes fraction",
+            arrowprops={"arrowstyle": "-|>", "color": color, "lw": 2.2, "mutation_scale": 14},
+            zorder=8,
+        )
 
 
 def _draw_obstacles(ax: Any, field_: obstacle_field.Field, moving: np.ndarray, t: float) -> None:
@@ -189,6 +222,8 @@ def _motion_legend(run: Run, colors: dict[str, tuple[float, ...]], moving: np.nd
         handles.append(
             Patch(facecolor=_rgb(DYNAMIC_OBSTACLE_COLOR), edgecolor="black", label="dynamic obstacle (dotted: its track)")
         )
+    for label, _, _, color in environment_arrows(sc):
+        handles.append(Line2D([], [], color=color, lw=2.2, marker=">", ms=7, label=f"{label} (arrow: towards)"))
     return handles
 
 

@@ -123,3 +123,17 @@ def test_a_negative_current_is_refused_in_one_line():
         scenario_io.load(ROOT / "scenarios" / "paper-test-1.toml", overrides=["environment.current_speed=-1"])
     message = str(err.value)
     assert "\n" not in message and "environment.current_speed" in message and ">= 0" in message
+
+
+def test_the_report_draws_an_arrow_for_the_current_and_the_wind_only_when_there_are_any():
+    from fleet.tools import figures
+
+    sc = scenario_io.load(ROOT / "scenarios" / "paper-test-1.toml")
+    assert figures.environment_arrows(sc) == []
+    windy = scenario_io.load(
+        ROOT / "scenarios" / "paper-test-1.toml",
+        overrides=["environment.current_speed=0.5", "environment.current_direction_deg=-37.4", "environment.wind_speed=10"],
+    )
+    (current, c_dir, _, _), (wind, w_dir, _, _) = figures.environment_arrows(windy)
+    assert current.startswith("current 0.5 m/s") and c_dir == pytest.approx(math.radians(-37.4))
+    assert wind.startswith("wind 10 m/s") and w_dir == 0.0
