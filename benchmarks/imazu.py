@@ -2,6 +2,7 @@
 collisions, near misses and the compliant share per case, as a markdown table.
 
     python benchmarks/imazu.py [--out DIR] [--weight W] [--arms off,on] [--cases 1,5,22]
+                               [--table-only] [--judge evaluation.KEY=VALUE ...]
 
 Each case runs over the memory bus in lockstep (the referee's numbers, not this machine's),
 one after another; run directories are kept under DIR/<arm>/imazu-NN (default
@@ -9,7 +10,8 @@ runs/imazu-bench) and a case whose directory already holds a completed run is no
 again, so an interrupted benchmark resumes. The arm "on" sets
 ``controller.weights.colregs=W`` (default 1.0); a build without that cost term says so and
 skips the arm. The encounter columns are computed afresh from each run's timeseries.csv and
-scenario (fleet/core/encounters.py), so a change to the evaluation needs no new runs.
+scenario (fleet/core/encounters.py), so a change to the evaluation needs no new runs, and
+``--judge evaluation.action_range=300`` re-judges the same runs with another threshold.
 
 Columns per arm: collisions, the simulator's count (`metrics.json` `collisions`); near, the
 near misses of `colregs` (pairs with clearance under [evaluation] near_miss); compliant,
@@ -50,9 +52,10 @@ def run_case(path: Path, out: Path, overrides: list[str]) -> None:
     print(f"  {out.parent.name}/{out.name}: {time.monotonic() - started:.0f} s wall", file=sys.stderr, flush=True)
 
 
-def evaluate(out: Path) -> dict:
-    """A finished run's collisions (the simulator's) and encounter counts, evaluated afresh."""
-    scenario = scenario_io.loads((out / "scenario.toml").read_text(), source=str(out / "scenario.toml"))
+def evaluate(out: Path, judge: list[str]) -> dict:
+    """A finished run's collisions (the simulator's) and encounter counts, evaluated afresh
+    (with the ``evaluation.*`` overrides `judge`)."""
+    scenario = scenario_io.loads((out / "scenario.toml").read_text(), source=str(out / "scenario.toml"), overrides=judge)
     world, _ = rundir.recover(out, scenario)
     _, counts = encounters.evaluate(scenario, world.rows)
     metrics = json.loads((out / "metrics.json").read_text())
@@ -78,10 +81,11 @@ def totals(results: list[dict]) -> str:
     return f"{coll} ({free}/{len(results)} cases none) | {near} | {ok}/{judged} ({share})"
 
 
-def table(rows: dict[int, dict[str, dict | None]], arms: list[str], weight: float) -> str:
+def table(rows: dict[int, dict[str, dict | None]], arms: list[str], weight: float, judge: list[str]) -> str:
+    note = "; judged with " + ", ".join(judge) if judge else ""
     head = "| case | targets | " + " | ".join(f"collisions ({a}) | near ({a}) | compliant ({a})" for a in arms) + " |"
     rule = "|---:|---:|" + "---:|---:|---:|" * len(arms)
-    lines = [f"COLREGs cost: off = weight 0; on = controller.weights.colregs={weight:g}", "", head, rule]
+    lines = [f"COLREGs cost: off = weight 0; on = controller.weights.colregs={weight:g}{note}", "", head, rule]
     for n, by_arm in sorted(rows.items()):
         targets = next((c["targets"] for c in by_arm.values() if c is not None), "-")
         lines.append(f"| {n} | {targets} | " + " | ".join(cells(by_arm.get(a)) for a in arms) + " |")
@@ -98,7 +102,16 @@ def main() -> int:
     ap.add_argument("--arms", default="off,on", help="off, on or both (default off,on)")
     ap.add_argument("--cases", default="", help="case numbers, comma-separated (default all 22)")
     ap.add_argument("--table-only", action="store_true", help="run nothing; tabulate the runs already in --out")
+    ap.add_argument(
+        "--judge",
+        action="append",
+        default=[],
+        metavar="evaluation.KEY=VALUE",
+        help="evaluate with another [evaluation] value (runs unchanged)",
+    )
     args = ap.parse_args()
+    if any(not j.startswith("evaluation.") for j in args.judge):
+        ap.error("--judge: only evaluation.* keys (the runs themselves do not change)")
     arms = [a for a in args.arms.split(",") if a]
     if not arms or set(arms) - set(ARMS):
         ap.error(f"--arms: a comma-separated choice of {', '.join(ARMS)}")
@@ -119,8 +132,8 @@ def main() -> int:
             if not args.table_only:
                 run_case(p, out, arm_overrides(arm, args.weight))
             done = (out / "metrics.json").is_file()
-            rows[int(p.stem.split("-")[1])][arm] = evaluate(out) if done else None
-    print(table(rows, arms, args.weight))
+            rows[int(p.stem.split("-")[1])][arm] = evaluate(out, args.judge) if done else None
+    print(table(rows, arms, args.weight, args.judge))
     return 0
 
 
