@@ -64,11 +64,13 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
     return states, obstacles, peers
 
 
-def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> dict:
+def worker(step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False) -> dict:
     """Time decisions at one prediction step in this process; return the numbers.
 
     follower: a follower's decision instead ("track"): a slot track for f5, which also adds
-    the slower held thrust levels, from 4000 r/min: 55 of eq. 5-7 (the top of the thrust axis) plus 33 slower, 88 candidates."""
+    the slower held thrust levels, from 4000 r/min: 55 of eq. 5-7 (the top of the thrust axis) plus 33 slower, 88 candidates.
+    colregs: the COLREGs term on (weight 1), with a target ship head-on 400 m ahead at 8 m/s
+    besides the 3 movers (which are target ships too)."""
     t_start = time.perf_counter()
     import numpy as np
 
@@ -82,6 +84,9 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> 
     p = VesselModel()
     c = dataclasses.replace(Controller(), prediction_step=step)
     states, obstacles, peers = scenario()
+    if colregs:
+        c = dataclasses.replace(c, weights=dataclasses.replace(c.weights, colregs=1.0))
+        obstacles = np.vstack([obstacles, [400.0, 5.0, 20.0, -8.0, 0.0]])
     target = np.array([1500.0, 0.0])
     last = (0.0, 4000.0) if follower else (0.0, 3000.0)
     steps = int(round(c.horizon / step))
@@ -112,7 +117,7 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> 
         coarse = rollout(x0, cmds, p, c.horizon, step)[:, -1]
         error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
     return {
-        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else ""),
+        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else ""),
         "step": step,
         "candidates": first.candidates,
         "median_ms": float(np.median(samples)) * 1e3,
@@ -127,13 +132,14 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False) -> 
     }
 
 
-def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False) -> dict:
+def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False, colregs: bool = False) -> dict:
     """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
     env.pop("FLEET_NO_NUMBA", None)
     if not numba:
         env["FLEET_NO_NUMBA"] = "1"
-    cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)] + (["--follower"] if follower else [])
+    cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
+    cmd += (["--follower"] if follower else []) + (["--colregs"] if colregs else [])
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -150,6 +156,8 @@ def main(decisions: int, warmup: int) -> int:
             warm = spawn(step, True, decisions, warmup, step_cache)
             plain = spawn(step, False, decisions, warmup, step_cache)
             rows += [warm, plain, spawn(step, True, decisions, warmup, step_cache, True), spawn(step, False, decisions, warmup, step_cache, True)]
+            if step == STEPS[0]:
+                rows.append(spawn(step, True, decisions, warmup, step_cache, colregs=True))
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
     print(
@@ -181,9 +189,10 @@ if __name__ == "__main__":
     parser.add_argument("--warmup", type=int, default=100)
     parser.add_argument("--worker", type=float, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--follower", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--colregs", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
         os.sched_setaffinity(0, {0})
-        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower)))
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs)))
         sys.exit(0)
     sys.exit(main(args.decisions, args.warmup))

@@ -41,7 +41,7 @@ SPEED_SCALE = 0.3  # a relative speed change that costs the stand-on vessel half
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
-    return np.angle(np.exp(1j * angle))
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def situation(state: np.ndarray, target: np.ndarray, own_radius: float, s: Colregs) -> tuple[str, float, float]:
@@ -49,56 +49,80 @@ def situation(state: np.ndarray, target: np.ndarray, own_radius: float, s: Colre
 
     state: (9,) own; target: (5,) x, y, radius, vx, vy.
     """
+    risk, t_cpa = risks(state, target[None, :], own_radius, s)
+    return kind_of(state, target), float(risk[0]), float(t_cpa[0])
+
+
+def kind_of(state: np.ndarray, target: np.ndarray) -> str:
+    """`fleet.core.colregs.classify` of own (9,) against one target (5,)."""
     heading = float(state[PSI] + math.atan2(state[V], max(state[U], 1e-9)))
-    own_speed = float(math.hypot(state[U], state[V]))
-    own_vel = colregs.velocity(heading, own_speed)
-    t_cpa, d_cpa = colregs.cpa(target[:2] - state[[X, Y]], target[3:5] - own_vel)
-    t_cpa, d_cpa = float(t_cpa), float(d_cpa)
-    speed = float(math.hypot(target[3], target[4]))
-    if t_cpa <= 0.0 or speed < colregs.MOVING:
-        return colregs.NONE, 0.0, t_cpa
-    edge = d_cpa - float(target[2]) - own_radius
-    risk = min(1.0, max(0.0, 1.0 - edge / s.cpa_distance)) * max(0.0, 1.0 - t_cpa / s.cpa_time)
-    kind = colregs.classify(
-        (float(state[X]), float(state[Y])), heading, own_speed, (float(target[0]), float(target[1])), math.atan2(target[4], target[3]), speed
-    )
-    return kind, risk, t_cpa
+    own = (float(state[X]), float(state[Y]))
+    return colregs.classify(own, heading, float(math.hypot(state[U], state[V])), (float(target[0]), float(target[1])), math.atan2(target[4], target[3]), float(math.hypot(target[3], target[4])))
 
 
-def passage(rollouts: np.ndarray, times: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where each candidate passes the target: at its closest approach, target minus own
-    position (K, 2) m, own's heading there (K,) rad, and the centre distance (K,) m."""
-    track = target[None, :2] + times[:, None] * target[None, 3:5]  # (S+1, 2)
-    rel = track[None, :, :] - rollouts[:, :, [X, Y]]  # (K, S+1, 2)
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    nearest = dist.argmin(axis=1)
-    rows = np.arange(len(rollouts))
-    at = rel[rows, nearest]
-    heading = rollouts[rows, nearest, PSI]
-    closest = dist[rows, nearest]
+def risks(state: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs) -> tuple[np.ndarray, np.ndarray]:
+    """The risk (T,) in [0, 1] of every target ship and its time to CPA (T,) s, in one pass
+    (`situation` does one target): 0 for a target that is opening, or slower than
+    `fleet.core.colregs.MOVING`."""
+    heading = float(state[PSI] + math.atan2(state[V], max(state[U], 1e-9)))
+    own_vel = colregs.velocity(heading, float(math.hypot(state[U], state[V])))
+    t_cpa, d_cpa = colregs.cpa(targets[:, :2] - state[[X, Y]], targets[:, 3:5] - own_vel)
+    edge = d_cpa - targets[:, 2] - own_radius
+    risk = np.clip(1.0 - edge / s.cpa_distance, 0.0, 1.0) * np.maximum(0.0, 1.0 - t_cpa / s.cpa_time)
+    moving = np.hypot(targets[:, 3], targets[:, 4]) >= colregs.MOVING
+    return np.where((t_cpa > 0.0) & moving, risk, 0.0), t_cpa
+
+
+def passages(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each candidate passes each target: at its closest approach, target minus own
+    position (M, K, 2) m, own's heading there (M, K) rad, and the centre distance (M, K) m.
+
+    rollouts: (K, S+1, 9); times: (S+1,) s; targets: (M, 5) at constant velocity.
+    """
+    xs, ys = rollouts[:, :, X], rollouts[:, :, Y]  # (K, S+1)
+    tx = targets[:, None, 0] + times[None, :] * targets[:, None, 3]  # (M, S+1)
+    ty = targets[:, None, 1] + times[None, :] * targets[:, None, 4]
+    dx = tx[:, None, :] - xs[None, :, :]  # (M, K, S+1)
+    dy = ty[:, None, :] - ys[None, :, :]
+    d2 = dx * dx + dy * dy
+    nearest = d2.argmin(axis=2)  # (M, K)
+    m_idx, k_idx = np.indices(nearest.shape)
+    at = np.stack([dx[m_idx, k_idx, nearest], dy[m_idx, k_idx, nearest]], axis=2)
+    heading = rollouts[k_idx, nearest, PSI]
+    closest = np.sqrt(d2[m_idx, k_idx, nearest])
+    # past the rollout's end, at the end's velocity over ground
     end = rollouts[:, -1]
     course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
     speed = np.hypot(end[:, U], end[:, V])
-    own_vel = np.stack([speed * np.cos(course), speed * np.sin(course)], axis=1)
-    t_x, d_x = colregs.cpa(rel[:, -1], target[None, 3:5] - own_vel)
+    own_vel = np.stack([speed * np.cos(course), speed * np.sin(course)], axis=1)  # (K, 2)
+    rel_end = np.stack([dx[:, :, -1], dy[:, :, -1]], axis=2)  # (M, K, 2)
+    rel_vel = targets[:, None, 3:5] - own_vel[None, :, :]
+    t_x, d_x = colregs.cpa(rel_end, rel_vel)
     later = (t_x > 0.0) & (d_x < closest)
-    at = np.where(later[:, None], rel[:, -1] + (target[None, 3:5] - own_vel) * t_x[:, None], at)
-    heading = np.where(later, course, heading)
+    at = np.where(later[..., None], rel_end + rel_vel * t_x[..., None], at)
+    heading = np.where(later, course[None, :], heading)
     return at, heading, np.where(later, d_x, closest)
 
 
-def violation(kind: str, t_cpa: float, rollouts: np.ndarray, times: np.ndarray, target: np.ndarray, own_radius: float, s: Colregs) -> np.ndarray:
-    """How far each candidate breaks the rule of `kind` against one target: (K,) in [0, 1]."""
+def violation(
+    kind: str, t_cpa: float, rollouts: np.ndarray, target: np.ndarray, own_radius: float, s: Colregs, passed: tuple[np.ndarray, ...] | None
+) -> np.ndarray:
+    """How far each candidate breaks the rule of `kind` against one target: (K,) in [0, 1].
+
+    passed: this target's row of `passages` (at (K, 2), heading (K,), distance (K,)),
+    needed for head-on, give-way and overtaking."""
     start = rollouts[0, 0]
     turn = _wrap(rollouts[:, -1, PSI] - start[PSI])  # + to port
-    port = np.clip(turn / s.turn_scale, 0.0, 1.0)
+    port = np.minimum(np.maximum(turn / s.turn_scale, 0.0), 1.0)
     if kind in (colregs.STAND_ON, colregs.OVERTAKEN):
         if t_cpa <= s.act_time:
             return port
         v0 = max(float(math.hypot(start[U], start[V])), 1.0)
         dv = np.abs(np.hypot(rollouts[:, -1, U], rollouts[:, -1, V]) - v0) / v0
         return np.minimum(1.0, np.clip(np.abs(turn) / s.turn_scale, 0.0, 1.0) + 0.5 * np.clip(dv / SPEED_SCALE, 0.0, 1.0))
-    at, heading, dist = passage(rollouts, times, target)
+    if passed is None:
+        return np.zeros(len(rollouts))
+    at, heading, dist = passed
     if kind == colregs.OVERTAKING:
         edge = dist - float(target[2]) - own_radius
         return 0.25 * np.clip(1.0 - edge / max(s.pass_distance, 1e-9), 0.0, 1.0)
@@ -113,14 +137,30 @@ def violation(kind: str, t_cpa: float, rollouts: np.ndarray, times: np.ndarray, 
     return np.zeros(len(rollouts))
 
 
+PASSING = (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.OVERTAKING)  # the situations judged by the passage
+
+
 def score(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs) -> np.ndarray:
     """f6 = 1 - sum over targets of risk * violation: (K,), greater is better, 1 with no risk.
 
     rollouts: (K, S+1, 9); times: (S+1,) s; targets: (T, 5) x, y, radius, vx, vy now.
     """
     out = np.ones(len(rollouts))
-    for target in targets:
-        kind, risk, t_cpa = situation(rollouts[0, 0], target, own_radius, s)
-        if risk > 0.0 and kind != colregs.NONE:
-            out -= risk * violation(kind, t_cpa, rollouts, times, target, own_radius, s)
+    if len(targets) == 0:
+        return out
+    risk, t_cpa = risks(rollouts[0, 0], targets, own_radius, s)
+    judged = []
+    for i in np.flatnonzero(risk > 0.0):
+        kind = kind_of(rollouts[0, 0], targets[i])
+        if kind != colregs.NONE:
+            judged.append((targets[i], kind, float(risk[i]), float(t_cpa[i])))
+    passing = [j for j in judged if j[1] in PASSING]
+    rows = passages(rollouts, times, np.array([j[0] for j in passing])) if passing else None
+    row = 0
+    for target, kind, risk, t_cpa in judged:
+        passed = None
+        if kind in PASSING and rows is not None:
+            passed = (rows[0][row], rows[1][row], rows[2][row])
+            row += 1
+        out -= risk * violation(kind, t_cpa, rollouts, target, own_radius, s, passed)
     return out
