@@ -9,7 +9,7 @@ import numpy as np
 from fleet.core import geometry
 from fleet.core.model import X, Y, rollout, steady_surge
 from fleet.core.params import Controller, VesselModel
-from vessel_agent import control_set, cost, terms
+from vessel_agent import colregs, control_set, cost, terms
 from vessel_agent import drift as drift_estimate
 
 
@@ -96,6 +96,7 @@ def decide(
     reference: np.ndarray | None = None,
     drift: np.ndarray | None = None,
     rudder_bias: float = 0.0,
+    targets: tuple[np.ndarray, tuple[colregs.Encounter, ...]] | None = None,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -105,7 +106,9 @@ def decide(
     slower thrust levels to the control set; drift: (2,) m/s the vessel's own estimate of
     its drift over ground (`vessel_agent.drift`), added to every rollout, or None;
     rudder_bias: rad the rollouts add to every steering command and to the gear, for the
-    yaw moment the model misses (`vessel_agent.drift.rudder_bias`). One
+    yaw moment the model misses (`vessel_agent.drift.rudder_bias`); targets: the target
+    ships (T, 5) and the vessel's memory of each, for the COLREGs term (None: the moving
+    obstacles within reach, each judged as it is now). One
     rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
@@ -131,7 +134,10 @@ def decide(
     objective = terms.Objective.of(c, p)
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)
-        ctx = replace(ctx, targets=near[np.hypot(near[:, 3], near[:, 4]) > 0.0])
+        if targets is None:
+            ctx = replace(ctx, targets=near[np.hypot(near[:, 3], near[:, 4]) > 0.0])
+        else:
+            ctx = replace(ctx, targets=targets[0], encounters=targets[1])
     ctx = terms.measure(ctx, objective.sources)
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)

@@ -1,34 +1,41 @@
 """The COLREGs term f6 (not in the paper): what each candidate owes the rules 13-17 against
 target ships, the detected moving obstacles (formation peers are never targets).
 
-For each target the situation and the risk come from the present states, once per
-decision: the closest point of approach at constant velocities (`fleet.core.colregs.cpa`,
-hull to the target's edge) gives the risk, rising linearly to 1 as the CPA distance falls
-below `cpa_distance` and its time below `cpa_time` (0 once the two are opening), and
-`fleet.core.colregs.classify` the situation. Each candidate's rollout then pays
-`risk * violation`, with the violation in [0, 1]:
+Each vessel remembers, for every target ship it tracks (`Encounter`, matched from tick to
+tick by where the target should be now), the situation (`fleet.core.colregs.classify`) and
+its own course and speed when it first detected it: the rules apply to the situation as it
+arose, not to the one a manoeuvre leads to, and "a course change" means one from the course
+held then. The risk comes from the present states, once per decision: the closest point of
+approach at constant velocities (`fleet.core.colregs.cpa`, hull to the target's edge),
+rising linearly to 1 as the CPA distance falls below `cpa_distance` and its time below
+`cpa_time`; 0 once the two are opening. Each candidate's rollout then pays
+`risk * violation`, the violation in [0, 1], its end course and speed against the
+remembered ones:
 
-- **head-on** (rule 14: both turn to starboard, pass port to port): half for a course change
-  to port (full at `turn_scale`), half for passing the target on own's starboard side;
-- **give-way** (rules 15-16: keep out of the way, do not cross ahead): half for a turn to port,
-  half for crossing ahead of the target's bow;
-- **stand-on** and **overtaken** (rule 17 (a)): keep course and speed while the CPA is more
-  than `act_time` away; a course change pays in full at `turn_scale`, a speed change of 30 %
-  half. Closer than that, the target (which here never manoeuvres) has not given way and
-  own must act (rule 17 (b)): only a turn to port pays (rule 17 (c));
-- **overtaking** (rule 13: keep out of the way): a quarter for passing closer than
+- **head-on** (rule 14: both turn to starboard, pass port to port): 0.4 for a course change
+  to port (in full at `turn_scale`), 0.3 for less than `alter` to starboard, 0.3 for passing
+  the target on own's starboard side;
+- **give-way** (rules 15-16: early and substantial action, do not cross ahead): 0.4 for a
+  turn to port, 0.3 for less than `alter` to starboard (a slow-down by `slow` makes up
+  half of it), 0.3 for crossing ahead of the target's bow, 0.2 for speeding up by `slow`;
+- **stand-on** and **overtaken** (rule 17 (a)): a course change pays in full at `alter`,
+  a speed change half at `slow`, while the target is farther than `act_range` and the CPA
+  more than `act_time` away. Nearer, the target (which here never manoeuvres) has not given
+  way and own must act (rule 17 (b)): only a turn to port pays (rule 17 (c));
+- **overtaking** (rule 13: keep out of the way): up to 0.25 for passing closer than
   `pass_distance`.
 
 Where a candidate passes the target is judged at its closest approach: along the rollout,
 or past its end at the end's velocity when that comes nearer (a 15 s rollout rarely
 reaches the CPA of a crossing). The sides are smoothed over `SIDE_SCALE` metres, so that a
 wider passage astern scores better than a narrow one. Courses are positive counter-clockwise
-in the project's frame, so a turn to port is a positive change of heading.
+in the project's frame, so a turn to port is a positive change.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,15 +44,63 @@ from fleet.core.model import PSI, U, V, X, Y
 from fleet.core.params import Colregs
 
 SIDE_SCALE = 20.0  # m: how sharply "ahead of the bow" and "on the starboard side" switch
-SPEED_SCALE = 0.3  # a relative speed change that costs the stand-on vessel half a violation
+MATCH = 15.0  # m: a target found this near where a remembered one should be is that one
+PASSING = (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.OVERTAKING)  # the situations judged by the passage
+
+
+@dataclass(frozen=True)
+class Encounter:
+    """A target ship as one vessel remembers it: where it was at `t` and its velocity, the
+    situation then first detected, and own's course (rad) and speed (m/s) at that moment."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    t: float
+    kind: str
+    course: float
+    speed: float
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def own_motion(state: np.ndarray) -> tuple[float, float]:
+    """Own course (heading plus drift angle, rad) and speed (m/s) from a state (9,)."""
+    return float(state[PSI] + math.atan2(state[V], max(state[U], 1e-9))), float(math.hypot(state[U], state[V]))
+
+
+def kind_of(state: np.ndarray, target: np.ndarray) -> str:
+    """`fleet.core.colregs.classify` of own (9,) against one target (5,) now."""
+    heading, speed = own_motion(state)
+    where = (float(target[0]), float(target[1]))
+    return colregs.classify((float(state[X]), float(state[Y])), heading, speed, where, math.atan2(target[4], target[3]), float(math.hypot(target[3], target[4])))
+
+
+def remember(known: tuple[Encounter, ...], targets: np.ndarray, state: np.ndarray, t: float) -> tuple[Encounter, ...]:
+    """Every target ship of this tick (T, 5) as an `Encounter`, in order: a remembered one
+    where the target is within `MATCH` of where that one should be now (its situation and
+    own's course and speed kept), else a new one classified now."""
+    out = []
+    for row in targets:
+        best, gap = None, MATCH
+        for e in known:
+            d = math.hypot(e.x + e.vx * (t - e.t) - row[0], e.y + e.vy * (t - e.t) - row[1])
+            if d < gap:
+                best, gap = e, d
+        vx, vy = float(row[3]), float(row[4])
+        if best is None:
+            course, speed = own_motion(state)
+            out.append(Encounter(float(row[0]), float(row[1]), vx, vy, t, kind_of(state, row), course, speed))
+        else:
+            out.append(Encounter(float(row[0]), float(row[1]), vx, vy, t, best.kind, best.course, best.speed))
+    return tuple(out)
+
+
 def situation(state: np.ndarray, target: np.ndarray, own_radius: float, s: Colregs) -> tuple[str, float, float]:
-    """The situation against one target, its risk in [0, 1] and the time to the CPA, s.
+    """The situation against one target now, its risk in [0, 1] and the time to the CPA, s.
 
     state: (9,) own; target: (5,) x, y, radius, vx, vy.
     """
@@ -53,20 +108,11 @@ def situation(state: np.ndarray, target: np.ndarray, own_radius: float, s: Colre
     return kind_of(state, target), float(risk[0]), float(t_cpa[0])
 
 
-def kind_of(state: np.ndarray, target: np.ndarray) -> str:
-    """`fleet.core.colregs.classify` of own (9,) against one target (5,)."""
-    heading = float(state[PSI] + math.atan2(state[V], max(state[U], 1e-9)))
-    own = (float(state[X]), float(state[Y]))
-    return colregs.classify(own, heading, float(math.hypot(state[U], state[V])), (float(target[0]), float(target[1])), math.atan2(target[4], target[3]), float(math.hypot(target[3], target[4])))
-
-
 def risks(state: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs) -> tuple[np.ndarray, np.ndarray]:
-    """The risk (T,) in [0, 1] of every target ship and its time to CPA (T,) s, in one pass
-    (`situation` does one target): 0 for a target that is opening, or slower than
-    `fleet.core.colregs.MOVING`."""
-    heading = float(state[PSI] + math.atan2(state[V], max(state[U], 1e-9)))
-    own_vel = colregs.velocity(heading, float(math.hypot(state[U], state[V])))
-    t_cpa, d_cpa = colregs.cpa(targets[:, :2] - state[[X, Y]], targets[:, 3:5] - own_vel)
+    """The risk (T,) in [0, 1] of every target ship and its time to CPA (T,) s, in one pass:
+    0 for a target that is opening, or slower than `fleet.core.colregs.MOVING`."""
+    heading, speed = own_motion(state)
+    t_cpa, d_cpa = colregs.cpa(targets[:, :2] - state[[X, Y]], targets[:, 3:5] - colregs.velocity(heading, speed))
     edge = d_cpa - targets[:, 2] - own_radius
     risk = np.clip(1.0 - edge / s.cpa_distance, 0.0, 1.0) * np.maximum(0.0, 1.0 - t_cpa / s.cpa_time)
     moving = np.hypot(targets[:, 3], targets[:, 4]) >= colregs.MOVING
@@ -104,63 +150,80 @@ def passages(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tu
     return at, heading, np.where(later, d_x, closest)
 
 
-def violation(
-    kind: str, t_cpa: float, rollouts: np.ndarray, target: np.ndarray, own_radius: float, s: Colregs, passed: tuple[np.ndarray, ...] | None
-) -> np.ndarray:
-    """How far each candidate breaks the rule of `kind` against one target: (K,) in [0, 1].
+@dataclass(frozen=True)
+class Ends:
+    """What every violation reads of the candidates' ends, computed once per decision."""
 
-    passed: this target's row of `passages` (at (K, 2), heading (K,), distance (K,)),
-    needed for head-on, give-way and overtaking."""
-    start = rollouts[0, 0]
-    turn = _wrap(rollouts[:, -1, PSI] - start[PSI])  # + to port
+    course: np.ndarray  # (K,) rad, heading plus drift angle
+    speed: np.ndarray  # (K,) m/s
+
+    @classmethod
+    def of(cls, rollouts: np.ndarray) -> Ends:
+        end = rollouts[:, -1]
+        return cls(end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9)), np.hypot(end[:, U], end[:, V]))
+
+
+def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_radius: float, s: Colregs, passed: tuple[np.ndarray, ...] | None) -> np.ndarray:
+    """How far each candidate breaks the rule of `e.kind` against one target: (K,) in [0, 1].
+
+    critical: the stand-on vessel must act now (rule 17 (b)); passed: this target's row of
+    `passages` (at (K, 2), heading (K,), distance (K,)), for head-on, give-way and overtaking."""
+    turn = _wrap(ends.course - e.course)  # + to port, from own's course at detection
     port = np.minimum(np.maximum(turn / s.turn_scale, 0.0), 1.0)
-    if kind in (colregs.STAND_ON, colregs.OVERTAKEN):
-        if t_cpa <= s.act_time:
+    starboard = np.minimum(np.maximum(-turn / s.alter, 0.0), 1.0)  # 1: a clear turn to starboard
+    change = (ends.speed - e.speed) / max(e.speed, 1.0)  # + faster
+    if e.kind in (colregs.STAND_ON, colregs.OVERTAKEN):
+        if critical:
             return port
-        v0 = max(float(math.hypot(start[U], start[V])), 1.0)
-        dv = np.abs(np.hypot(rollouts[:, -1, U], rollouts[:, -1, V]) - v0) / v0
-        return np.minimum(1.0, np.clip(np.abs(turn) / s.turn_scale, 0.0, 1.0) + 0.5 * np.clip(dv / SPEED_SCALE, 0.0, 1.0))
+        return np.minimum(1.0, np.minimum(np.abs(turn) / s.alter, 1.0) + 0.5 * np.minimum(np.abs(change) / s.slow, 1.0))
     if passed is None:
-        return np.zeros(len(rollouts))
+        return np.zeros(len(turn))
     at, heading, dist = passed
-    if kind == colregs.OVERTAKING:
+    if e.kind == colregs.OVERTAKING:
         edge = dist - float(target[2]) - own_radius
         return 0.25 * np.clip(1.0 - edge / max(s.pass_distance, 1e-9), 0.0, 1.0)
-    if kind == colregs.HEAD_ON:
+    if e.kind == colregs.HEAD_ON:
         # the target's side of own's bow at the passage: + is port (counter-clockwise)
         side = np.cos(heading) * at[:, 1] - np.sin(heading) * at[:, 0]
-        return 0.5 * port + 0.5 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
-    if kind == colregs.GIVE_WAY:
+        return 0.4 * port + 0.3 * (1.0 - starboard) + 0.3 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
+    if e.kind == colregs.GIVE_WAY:
         bow = target[3:5] / max(float(np.hypot(target[3], target[4])), 1e-9)
         ahead = -(at @ bow)  # own minus target, along the target's course: + is ahead of its bow
-        return 0.5 * port + 0.5 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE))
-    return np.zeros(len(rollouts))
+        # a slow-down counts half: it builds up over the surge time constant (4 s), so it is
+        # seldom clear early, and a turn is the more readily apparent action (rule 8 (b))
+        action = np.maximum(starboard, 0.5 * np.minimum(np.maximum(-change / s.slow, 0.0), 1.0))
+        faster = np.minimum(np.maximum(change / s.slow, 0.0), 1.0)
+        return np.minimum(1.0, 0.4 * port + 0.3 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
+    return np.zeros(len(turn))
 
 
-PASSING = (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.OVERTAKING)  # the situations judged by the passage
-
-
-def score(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs) -> np.ndarray:
+def score(
+    rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs, known: tuple[Encounter, ...] | None = None
+) -> np.ndarray:
     """f6 = 1 - sum over targets of risk * violation: (K,), greater is better, 1 with no risk.
 
-    rollouts: (K, S+1, 9); times: (S+1,) s; targets: (T, 5) x, y, radius, vx, vy now.
+    rollouts: (K, S+1, 9); times: (S+1,) s; targets: (T, 5) x, y, radius, vx, vy now;
+    known: the vessel's `Encounter` of each target, in order, or None (each classified now,
+    against own's present course and speed).
     """
     out = np.ones(len(rollouts))
     if len(targets) == 0:
         return out
-    risk, t_cpa = risks(rollouts[0, 0], targets, own_radius, s)
-    judged = []
-    for i in np.flatnonzero(risk > 0.0):
-        kind = kind_of(rollouts[0, 0], targets[i])
-        if kind != colregs.NONE:
-            judged.append((targets[i], kind, float(risk[i]), float(t_cpa[i])))
-    passing = [j for j in judged if j[1] in PASSING]
-    rows = passages(rollouts, times, np.array([j[0] for j in passing])) if passing else None
-    row = 0
-    for target, kind, risk, t_cpa in judged:
+    state = rollouts[0, 0]
+    risk, t_cpa = risks(state, targets, own_radius, s)
+    if not (risk > 0.0).any():
+        return out
+    known = known if known is not None else remember((), targets, state, 0.0)
+    judged = [i for i in np.flatnonzero(risk > 0.0) if known[i].kind != colregs.NONE]
+    passing = [i for i in judged if known[i].kind in PASSING]
+    rows = passages(rollouts, times, targets[passing]) if passing else None
+    ends = Ends.of(rollouts)
+    for i in judged:
         passed = None
-        if kind in PASSING and rows is not None:
-            passed = (rows[0][row], rows[1][row], rows[2][row])
-            row += 1
-        out -= risk * violation(kind, t_cpa, rollouts, target, own_radius, s, passed)
+        if rows is not None and i in passing:
+            j = passing.index(i)
+            passed = (rows[0][j], rows[1][j], rows[2][j])
+        centres = math.hypot(targets[i, 0] - state[X], targets[i, 1] - state[Y])
+        critical = centres < s.act_range or t_cpa[i] < s.act_time
+        out -= risk[i] * violation(known[i], targets[i], ends, critical, own_radius, s, passed)
     return out

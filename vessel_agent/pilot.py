@@ -25,8 +25,8 @@ from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report
+from vessel_agent import colregs, formation
 from vessel_agent import drift as drift_estimate
-from vessel_agent import formation
 from vessel_agent.cas import Decision, Peer, decide
 from vessel_agent.terms import NAMES
 
@@ -68,6 +68,7 @@ class Memory:
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
     waited: float = 0.0  # leader: s of its own arrival given up to wait so far
     drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
+    encounters: tuple[colregs.Encounter, ...] = ()  # the target ships met, with the COLREGs term on
 
 
 @dataclass(frozen=True)
@@ -462,7 +463,12 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         # those are behind land); only whoever leads aims past circles that block its goal.
         detour = c.detour and snap.role == "leader"
         bias = 0.0 if drift is None else drift_estimate.rudder_bias(snap.state, memory.drift.yaw, p)
-        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias)
+        ships = None
+        if c.weights.colregs > 0.0:  # the target ships: the detected moving obstacles
+            movers = obstacles[np.hypot(obstacles[:, 3], obstacles[:, 4]) > 0.0] if len(obstacles) else np.zeros((0, 5))
+            memory = replace(memory, encounters=colregs.remember(memory.encounters, movers, snap.state, snap.t))
+            ships = (movers, memory.encounters)
+        decision = decide(snap.state, last, target, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships)
     out = Output(
         command=decision.command,
         plan=decision.plan,

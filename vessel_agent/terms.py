@@ -40,7 +40,7 @@ class Context:
     be at those times, or None (the leader; the paper's formulation); clearance: each source's distance (K,) m by the
     source's name, filled in by `measure`; targets: (T, 5) x, y, radius, vx, vy of the
     detected moving obstacles now (the COLREGs term's target ships; filled in only when
-    that term is on).
+    that term is on) and encounters: the vessel's memory of each (`vessel_agent.colregs`).
     """
 
     rollouts: np.ndarray
@@ -55,6 +55,7 @@ class Context:
     reference: np.ndarray | None = None
     clearance: Mapping[str, np.ndarray] = field(default_factory=dict)
     targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
+    encounters: tuple[colregs.Encounter, ...] | None = None  # the vessel's memory of each target, or None
     drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
 
 
@@ -189,7 +190,7 @@ class ColregsTerm:
     settings: Colregs
 
     def score(self, ctx: Context) -> np.ndarray:
-        return colregs.score(ctx.rollouts, ctx.times, ctx.targets, ctx.own_radius, self.settings)
+        return colregs.score(ctx.rollouts, ctx.times, ctx.targets, ctx.own_radius, self.settings, ctx.encounters)
 
 
 @dataclass(frozen=True)

@@ -145,7 +145,10 @@ RULES: dict[type, dict[str, Rule]] = {
     Colregs: {
         "cpa_distance": number(POSITIVE),
         "cpa_time": number(POSITIVE),
+        "act_range": number(NON_NEGATIVE),
         "act_time": number(NON_NEGATIVE),
+        "alter": number(_in(0, 180, "(]"), DEG),
+        "slow": number(_in(0, 1, "(]")),
         "turn_scale": number(_in(0, 180, "(]"), DEG),
         "pass_distance": number(NON_NEGATIVE),
     },

@@ -71,14 +71,21 @@ class Colregs:
 
     A moving obstacle is a target ship when its CPA from the present states is nearer than
     `cpa_distance` (hull to edge) within `cpa_time`; the risk rises linearly to 1 as either
-    shrinks to 0. A stand-on vessel keeps course and speed until the CPA is `act_time`
-    away (rule 17 (b): the target here never gives way), then acts, never to port.
+    shrinks to 0. Each vessel keeps the situation, its own course and its speed from when it
+    first detected a target ship, and judges its candidates against those: a give-way or
+    head-on vessel owes a course change to starboard of `alter` (or, giving way, a slow-down
+    by `slow`); a stand-on vessel keeps course and speed until the target is within
+    `act_range` (centres) or `act_time` of the CPA (rule 17 (b): the target here never gives
+    way), then acts, never to port.
     """
 
     cpa_distance: float = 150.0  # m
     cpa_time: float = 120.0  # s
-    act_time: float = 45.0  # s
-    turn_scale: float = 0.5235987755982988  # rad (30 deg): a course change this large violates fully
+    act_range: float = 140.0  # m, centre distance
+    act_time: float = 6.0  # s
+    alter: float = 0.3490658503988659  # rad (20 deg): a clear course change (rule 8 (b))
+    slow: float = 0.3  # a clear slow-down, as a share of the speed at detection
+    turn_scale: float = 0.5235987755982988  # rad (30 deg): a turn to port this large violates fully
     pass_distance: float = 50.0  # m: overtaking, closer than this at the CPA pays
 
 

@@ -62,9 +62,9 @@ def test_stand_on_keeps_course_and_speed_until_the_cpa_is_near_then_never_turns_
     traj, times = batch(own())
     port, ahead, starboard = colregs.score(traj, times, far[None, :], 3.5, S)
     assert ahead > port and ahead > starboard
-    near = mover(240.0, 240.0, -90.0, 8.0)  # the same encounter 30 s on, CPA ~ 30 s away
+    near = mover(90.0, 90.0, -90.0, 8.0)  # the same encounter 76 s on: 127 m apart, CPA ~ 11 s away
     kind, _, t_cpa = colregs.situation(own(), near, 3.5, S)
-    assert kind == rules.STAND_ON and t_cpa < S.act_time
+    assert kind == rules.STAND_ON and math.hypot(90.0, 90.0) < S.act_range
     port, ahead, starboard = colregs.score(traj, times, near[None, :], 3.5, S)
     assert port < ahead == starboard == pytest.approx(1.0)
 
