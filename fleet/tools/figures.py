@@ -168,7 +168,7 @@ def environment_arrows(sc: Any) -> list[tuple[str, float, float, tuple[float, ..
 
 def _draw_environment(ax: Any, sc: Any) -> None:
     """Arrows for the current and the wind in the panel's upper left corner (axes fraction)."""
-    for n, (label, direction, share, color) in enumerate(environment_arrows(sc)):
+    for n, (_, direction, share, color) in enumerate(environment_arrows(sc)):
         cx, cy = 0.1 + 0.17 * n, 0.9
         dx, dy = 0.06 * share * math.cos(direction), 0.06 * share * math.sin(direction)
         ax.annotate(
