@@ -25,7 +25,8 @@ from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report
-from vessel_agent import formation, route
+from vessel_agent import colregs, formation, route
+from vessel_agent import drift as drift_estimate
 from vessel_agent.cas import Decision, Peer, decide
 from vessel_agent.terms import NAMES
 
@@ -67,8 +68,9 @@ class Memory:
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
     waited: float = 0.0  # leader: s of its own arrival given up to wait so far
     known: frozenset[tuple[float, float, float]] = frozenset()  # fixed circles detected so far
-    route: tuple[tuple[float, float], ...] = ()  # whoever leads: its planned route, start first
-    route_at: tuple[float, int] = (-1e9, -1)  # when it was planned, and from how many known circles
+    route: route.Plan = field(default_factory=route.Plan)  # whoever leads: its route
+    drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
+    encounters: tuple[colregs.Encounter, ...] = ()  # the target ships met, with the COLREGs term on
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,7 @@ class Output:
     fallback: bool
     peer_modes: dict[str, str]
     rpm_limit: float
+    drift: tuple[float, float] | None = None  # the drift estimate used, m/s (`estimate_current`)
 
 
 @dataclass(frozen=True)
@@ -235,11 +238,6 @@ def remember_trail(memory: Memory, snap: Snapshot) -> Memory:
     return replace(memory, trail=trail, trail_of=snap.leader_id)
 
 
-ROUTE_REPLAN = 20.0  # s between replans while new circles keep coming into view
-ROUTE_REFRESH = 60.0  # s after which the route is planned again anyway
-ROUTE_OFF = 80.0  # m off its route at which whoever leads plans a new one from where it is
-
-
 def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
     """Add the fixed circles in view to those the vessel knows (every vessel keeps them, so
     that whoever takes the lead after a failover plans with what it has seen)."""
@@ -249,20 +247,10 @@ def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
 
 
 def leader_aim(pilot: Pilot, snap: Snapshot, memory: Memory, goal: np.ndarray) -> tuple[np.ndarray, Memory]:
-    """The point whoever leads steers f1 for: `route_lookahead` along its route (planned again
-    when circles it did not know came into view, when it is far off the route, when the
-    route is old, or when it has just taken the lead), or the goal when no route is found."""
-    c, here = pilot.controller, snap.state[:2]
-    circles = sorted(set(pilot.chart) | memory.known)
-    planned, count = memory.route_at
-    path = np.array(memory.route) if len(memory.route) >= 2 else None
-    stale = snap.t - planned >= ROUTE_REFRESH or (len(circles) != count and snap.t - planned >= ROUTE_REPLAN)
-    if path is None or stale or route.off_route(path, here) > ROUTE_OFF:
-        path = route.plan(here, goal, np.array(circles, dtype=float).reshape(-1, 3), pilot.area)
-        memory = replace(memory, route=() if path is None else tuple(map(tuple, path.tolist())), route_at=(snap.t, len(circles)))
-    if path is None:
-        return goal, memory
-    return route.aim(path, here, c.route_lookahead), memory
+    """The point whoever leads steers f1 for, on its route round what it knows (`route.steer`)."""
+    circles = np.array(sorted(set(pilot.chart) | memory.known), dtype=float).reshape(-1, 3)
+    aim, plan = route.steer(memory.route, snap.t, snap.state[:2], goal, circles, pilot.area, pilot.controller.route_lookahead)
+    return aim, replace(memory, route=plan)
 
 
 def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory) -> tuple[np.ndarray, float, formation.PDState, bool]:
@@ -413,11 +401,32 @@ def guarded(snap: Snapshot) -> Snapshot:
     return replace(snap, reports=reports, obstacles=obstacles, contacts=contacts)
 
 
+def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
+    """Whoever leads: its goal, the point f1 steers for on its route (None: the goal itself),
+    its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory."""
+    c, v, p = pilot.controller, pilot.vessel, pilot.vessel.model
+    goal = v.goal if v.goal is not None else pilot.fleet_goal
+    target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
+    steer = None
+    if c.route and goal is not None:
+        steer, memory = leader_aim(pilot, snap, memory, target)
+    own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
+    if c.formation == "track":
+        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit)
+    else:
+        rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
+    return target, steer, rpm_limit, memory
+
+
 def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     """Decide one control tick: target, internal obstacles, thrust limit, CAS (sec. III-IV)."""
     snap = guarded(snap)
     c, v = pilot.controller, pilot.vessel
     p = v.model
+    drift = None
+    if c.estimate_current:
+        memory = replace(memory, drift=drift_estimate.update(memory.drift, snap.t, snap.state, memory.last_command, p, c, pilot.interval))
+        drift = np.array(memory.drift.value)
     obstacles = detected(snap.obstacles, snap.state[:2], c)
     peers: list[Peer] = []
     modes: dict[str, str] = {}
@@ -428,17 +437,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         memory = remember_circles(memory, obstacles)
     steer = None
     if snap.role == "leader":
-        goal = v.goal if v.goal is not None else pilot.fleet_goal
-        target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
-        if c.route and goal is not None:
-            steer, memory = leader_aim(pilot, snap, memory, target)
-        b = 1.0
-        at_end = True
-        own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
-        if c.formation == "track":
-            rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit)
-        else:
-            rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
+        target, steer, rpm_limit, memory = leader_plan(pilot, snap, memory)
+        b, at_end = 1.0, True
     else:
         memory = remember_trail(memory, snap)
         target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
@@ -473,8 +473,14 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         # Followers steer for sub-targets that move with the leader (and for its wake when
         # those are behind land); only whoever leads aims past circles that block its goal.
         detour = c.detour and snap.role == "leader"
+        bias = 0.0 if drift is None else drift_estimate.rudder_bias(snap.state, memory.drift.yaw, p)
+        ships = None
+        if c.weights.colregs > 0.0:  # the target ships: the detected moving obstacles
+            movers = obstacles[np.hypot(obstacles[:, 3], obstacles[:, 4]) > 0.0] if len(obstacles) else np.zeros((0, 5))
+            memory = replace(memory, encounters=colregs.remember(memory.encounters, movers, snap.state, snap.t))
+            ships = (movers, memory.encounters)
         aim = target if steer is None else steer
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference)
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships)
     out = Output(
         command=decision.command,
         plan=decision.plan,
@@ -485,5 +491,6 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         fallback=decision.fallback,
         peer_modes=modes,
         rpm_limit=rpm_limit,
+        drift=None if drift is None else memory.drift.value,
     )
     return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)  # trail kept

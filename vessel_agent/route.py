@@ -151,7 +151,7 @@ def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndar
     return np.array([np.interp(goal, arc, pts[:, 0]), np.interp(goal, arc, pts[:, 1])])
 
 
-def plan(
+def plan_route(
     start: np.ndarray,
     goal: np.ndarray,
     circles: np.ndarray,
@@ -206,6 +206,49 @@ def aim(route: np.ndarray, position: np.ndarray, lookahead: float) -> np.ndarray
     ahead = arc[k] + f[k] * lengths[k] + lookahead
     leg_end = int(np.searchsorted(arc, ahead - 1e-9))
     return route[min(leg_end, len(route) - 1)].copy()
+
+
+REPLAN = 20.0  # s between plans while circles it did not know keep coming into view
+REFRESH = 60.0  # s after which the route is planned again anyway
+OFF = 80.0  # m off its route at which whoever leads plans a new one from where it is
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A route as whoever leads keeps it: its points (none when no route was found), when it
+    was planned, and from how many known circles."""
+
+    points: tuple[tuple[float, float], ...] = ()
+    at: float = -1e9
+    known: int = -1
+
+
+def steer(
+    plan: Plan,
+    t: float,
+    here: np.ndarray,
+    goal: np.ndarray,
+    circles: np.ndarray,
+    area: tuple[tuple[float, float], tuple[float, float]] | None,
+    lookahead: float,
+) -> tuple[np.ndarray, Plan]:
+    """The point f1 aims at (`aim` on the route, or the goal without one) and the plan kept.
+
+    The route is planned again when circles it did not know have come into view (at most
+    every REPLAN s), when the vessel is more than OFF m from it, every REFRESH s, and at
+    once by a vessel that has just taken the lead (its plan is empty). A failed plan is
+    tried again after REPLAN s, not every tick. circles: (M, 3) every circle known.
+    """
+    path = np.array(plan.points) if len(plan.points) >= 2 else None
+    age = t - plan.at
+    stale = age >= REFRESH or (len(circles) != plan.known and age >= REPLAN)
+    failed = path is None and plan.known >= 0 and age < REPLAN
+    if not failed and (path is None or stale or off_route(path, here) > OFF):
+        path = plan_route(here, goal, circles, area)
+        plan = Plan(() if path is None else tuple(map(tuple, path.tolist())), t, len(circles))
+    if path is None:
+        return goal, plan
+    return aim(path, here, lookahead), plan
 
 
 def off_route(route: np.ndarray, position: np.ndarray) -> float:

@@ -19,7 +19,22 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from fleet.config.tables import ANY, MISSING, NON_NEGATIVE, POSITIVE, PROBABILITY, Check, Table
-from fleet.core.params import PD, Burst, Circle, Comms, Controller, Mover, RandomField, Run, Slot, VesselModel, Weights
+from fleet.core.params import (
+    PD,
+    Burst,
+    Circle,
+    Colregs,
+    Comms,
+    Controller,
+    Environment,
+    Evaluation,
+    Mover,
+    RandomField,
+    Run,
+    Slot,
+    VesselModel,
+    Weights,
+)
 
 __all__ = ["DEG", "ELSEWHERE", "RPM", "RULES", "SI", "Rule", "Unit", "keys", "read", "read_fields"]
 
@@ -107,6 +122,11 @@ RULES: dict[type, dict[str, Rule]] = {
         "rpm_rate": number(POSITIVE, RPM),
         "delta_rate": number(POSITIVE, DEG),
         "yaw_sign": number(Check("+1 or -1", lambda x: x in (1.0, -1.0))),
+        "frontal_area": number(NON_NEGATIVE),
+        "lateral_area": number(NON_NEGATIVE),
+        "wind_cx": number(NON_NEGATIVE),
+        "wind_cy": number(NON_NEGATIVE),
+        "wind_cn": number(ANY),
     },
     PD: {
         "kp": number(NON_NEGATIVE),
@@ -120,6 +140,17 @@ RULES: dict[type, dict[str, Rule]] = {
         "stability": number(NON_NEGATIVE),
         "rapidity": number(NON_NEGATIVE),
         "tracking": number(NON_NEGATIVE),
+        "colregs": number(NON_NEGATIVE),
+    },
+    Colregs: {
+        "cpa_distance": number(POSITIVE),
+        "cpa_time": number(POSITIVE),
+        "act_range": number(NON_NEGATIVE),
+        "act_time": number(NON_NEGATIVE),
+        "alter": number(_in(0, 180, "(]"), DEG),
+        "slow": number(_in(0, 1, "(]")),
+        "turn_scale": number(_in(0, 180, "(]"), DEG),
+        "pass_distance": number(NON_NEGATIVE),
     },
     Controller: {
         "horizon": number(POSITIVE),
@@ -153,6 +184,17 @@ RULES: dict[type, dict[str, Rule]] = {
         "route_lookahead": number(POSITIVE),
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
+        "colregs": table("a table of COLREGs term settings"),
+        "estimate_current": FLAG,
+        "estimate_time": number(POSITIVE),
+    },
+    Environment: {
+        "current_speed": number(NON_NEGATIVE),
+        "current_direction": number(ANY, DEG),
+        "current_sigma": number(NON_NEGATIVE),
+        "current_tau": number(POSITIVE),
+        "wind_speed": number(NON_NEGATIVE),
+        "wind_direction": number(ANY, DEG),
     },
     Run: {
         "name": NAME,
@@ -192,6 +234,14 @@ RULES: dict[type, dict[str, Rule]] = {
         "loss": number(PROBABILITY),
         "burst": table("a table of Gilbert-Elliott burst loss"),
     },
+    Evaluation: {
+        "encounter": number(POSITIVE),
+        "near_miss": number(ANY),
+        "collision": number(ANY),
+        "alter": number(_in(0, 180, "()"), DEG),
+        "slow": number(_in(0, 1, "()")),
+        "action_range": number(POSITIVE),
+    },
 }
 # fields that refer to vessels by id or hold arrays of tables: the scenario assembles them
 ELSEWHERE: dict[type, tuple[str, ...]] = {Comms: ("links", "partitions")}
@@ -216,11 +266,19 @@ def _check_weights(t: Table, w: Weights) -> None:
         raise t.whole_error("weights >= 0, not all zero")
 
 
+def _check_evaluation(t: Table, e: Evaluation) -> None:
+    if not e.near_miss < e.encounter:
+        raise t.error("near_miss", f"a number < encounter ({e.encounter!r})", e.near_miss)
+    if not e.collision < e.near_miss:
+        raise t.error("collision", f"a number < near_miss ({e.near_miss!r})", e.collision)
+
+
 # checks across the fields of one table, run once every field has passed its own rule
 CHECKS: dict[type, Callable[[Table, Any], None]] = {
     Run: _check_run,
     Controller: _check_controller,
     Weights: _check_weights,
+    Evaluation: _check_evaluation,
 }
 
 
