@@ -1,7 +1,9 @@
 """How well the formation holds: one row per run of every shipped scenario and of Test one
-over a handful of seeds (issue 10, item 7).
+over a handful of seeds (issue 10, item 7); with `--untuned`, the scenarios written after the
+controller instead (scenarios/untuned/, docs/results.md, "Scenarios written after the
+controller").
 
-    python benchmarks/formation.py [--seeds 1,2,3,4,5] [--only NAME ...]
+    python benchmarks/formation.py [--seeds 1,2,3,4,5] [--only NAME ...] [--untuned] [--out DIR]
 
 Memory bus, lockstep: the numbers are the referee's (`metrics.json`, docs/spec.md,
 "Metrics"), not this machine's. Columns: goals reached / vessels; collisions; min
@@ -42,23 +44,35 @@ def row(label: str, m: dict) -> str:
     )
 
 
-def run(name: str, overrides: list[str]) -> dict:
+def run(name: str, overrides: list[str], out: Path | None = None) -> dict:
+    """One run of scenarios/NAME.toml (NAME may be `untuned/...`); its run directory is kept
+    under `out` (as NAME with `/` turned to `-`) when given."""
+    sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides)
+    if out is not None:
+        return run_memory(sc, out / "-".join([name.replace("/", "-"), *overrides]).replace("=", "_"))
     with tempfile.TemporaryDirectory() as tmp:
-        return run_memory(scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides), Path(tmp))
+        return run_memory(sc, Path(tmp))
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", default="1,2,3,4,5", help="Test one's seeds, comma-separated (default 1..5)")
     ap.add_argument("--only", nargs="*", default=None, metavar="NAME", help="these shipped scenarios only (no seeds)")
+    ap.add_argument("--untuned", action="store_true", help="the scenarios of scenarios/untuned/ only (no seeds)")
+    ap.add_argument("--out", type=Path, default=None, metavar="DIR", help="keep every run directory under DIR")
     args = ap.parse_args()
-    names = args.only if args.only is not None else sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
+    if args.only is not None:
+        names = args.only
+    elif args.untuned:
+        names = [f"untuned/{p.stem}" for p in sorted((ROOT / "scenarios" / "untuned").glob("*.toml"))]
+    else:
+        names = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml"))
     print(HEADER, flush=True)
     for name in names:
-        print(row(name, run(name, [])), flush=True)
-    if args.only is None:
+        print(row(name, run(name, [], args.out)), flush=True)
+    if args.only is None and not args.untuned:
         for seed in (int(s) for s in args.seeds.split(",") if s.strip()):
-            print(row(f"paper-test-1, seed {seed}", run("paper-test-1", [f"run.seed={seed}"])), flush=True)
+            print(row(f"paper-test-1, seed {seed}", run("paper-test-1", [f"run.seed={seed}"], args.out)), flush=True)
 
 
 if __name__ == "__main__":
