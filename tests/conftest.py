@@ -20,13 +20,14 @@ _CACHE: dict[tuple[str, tuple[str, ...]], tuple[dict, Path]] = {}
 
 @pytest.fixture(scope="session")
 def run_scenario(tmp_path_factory):
-    """Run a shipped scenario over the in-memory bus (cached): (metrics, run directory)."""
+    """Run a shipped scenario over the in-memory bus (cached): (metrics, run directory).
+    `name` may name a subfolder's scenario (`"untuned/head-on-traffic"`)."""
 
     def run(name: str, *overrides: str) -> tuple[dict, Path]:
         key = (name, overrides)
         if key not in _CACHE:
             sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides)
-            out = tmp_path_factory.mktemp(name)
+            out = tmp_path_factory.mktemp(name.replace("/", "-"))
             _CACHE[key] = (run_memory(sc, out), out)
         return _CACHE[key]
 

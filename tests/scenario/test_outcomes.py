@@ -129,3 +129,22 @@ def test_test_one_in_a_field_that_used_to_wedge_the_fleet(run_scenario):
     # keeps to roomy water (docs/paper-notes.md, "The leader's route")
     result, _ = run_scenario("paper-test-1", "run.seed=4")
     assert_safe_and_arrived(result)
+
+
+# Written after the controller (scenarios/untuned/, docs/results.md, "Scenarios written after
+# the controller"): only those that met issue 10's outcome when first run. Measured: narrow
+# channel E_open 1.9 / 5.9 m; formation change in a field while a target ship crosses
+# 4.4 / 2.7 m; seven vessels 2.8-13.3 m. None loops.
+UNTUNED_PASSING = ["untuned/narrow-channel", "untuned/change-in-avoidance", "untuned/seven-v"]
+
+
+@pytest.mark.parametrize("name", UNTUNED_PASSING)
+def test_scenarios_written_after_the_controller_meet_the_outcome(run_scenario, name):
+    result, _ = run_scenario(name)
+    assert_safe_and_arrived(result)
+    for vid, v in result["vessels"].items():
+        if v["role"] != "follower":
+            continue
+        assert v["loops"] == 0, f"{vid} turned {v['loops']} full circle(s)"
+        assert v["E_open"] is not None and v["E_open"]["ticks"] >= 20, f"{vid}: no open-water stretch"
+        assert v["E_open"]["mean"] < 15.0, f"{vid}: open-water formation error {v['E_open']['mean']} m"
