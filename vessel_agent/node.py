@@ -13,6 +13,13 @@ so every agent agrees on it without a message of its own.
 An agent that missed ticks (paused, restarted) rejoins without waiting for peers and
 without the reports it held from before: the reports it missed are gone, as they would be
 on a real link. In realtime mode it decides as soon as its state and the obstacles are in.
+
+A report owed is waited for as long as it takes, whatever this agent's own view of its
+peers' tokens (`Agent.ready`): only a peer whose token has been gone for `peer_wait` s is
+taken for dead and decided without. A message lost on a link that dropped and came back
+(a starved process's lease) is sent again: hearing its tick a second time after deciding
+it (the simulator resends a tick some agent is late on), an agent republishes its last two
+reports and its command, the same bytes, which receivers that hold them drop as duplicates.
 """
 
 from __future__ import annotations
@@ -61,8 +68,7 @@ class Agent:
         self.ticks: dict[int, messages.Tick] = {}
         self.states: dict[int, messages.State] = {}
         self.obstacles: dict[int, messages.Obstacles] = {}
-        self.heard: dict[str, set[int]] = {}  # ticks of each peer's reports that reached the fault layer
-        self.reports: dict[str, dict[int, tuple[messages.Report, Fate]]] = {}
+        self.peers = PeerReports()
         self.alive_peers: set[str] = set()
         self.counters: Counter[str] = Counter()
         self.waiting_since: float | None = None
@@ -72,6 +78,7 @@ class Agent:
         self.leader: str | None = None
         self.sim_lost_at: float | None = None
         self.heard_nodes: set[str] = set()  # other nodes whose tokens reach this one (obstacle-gen)
+        self.sent: dict[str, tuple[str, bytes]] = {}  # report, report-1, command: key and payload, for a resend
 
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
@@ -79,7 +86,7 @@ class Agent:
         self.bus.subscribe(k.clock, messages.Tick, put)
         self.bus.subscribe(k.state(self.id), messages.State, put)
         self.bus.subscribe(k.obstacles, messages.Obstacles, put)
-        self.bus.subscribe(k.all_reports, messages.Report, put)
+        self.bus.subscribe(k.all_reports, messages.Report, put, remote=True)  # not its own back
         for role in ("agent", "world-sim", "obstacle-gen"):
             self.bus.watch(k.alive_any(role), self.inbox.watcher())
         self.warm_up()
@@ -95,12 +102,12 @@ class Agent:
     def run(self, idle_timeout: float = 120.0) -> None:
         """Serve ticks until the run is done, the simulator is gone, or a `kill` control."""
         self.start()
-        last_seen = time.monotonic()
+        last_seen, cpu = time.monotonic(), time.process_time()
         while True:
-            item = self.inbox.get(0.2)
-            if item is not None:
+            items = self.inbox.get_all(0.2)  # a batch, then one look at what is ready
+            if items:
                 last_seen = time.monotonic()
-                if not self.take(item):
+                if not all(self.take(item) for item in items):
                     break
             elif time.monotonic() - last_seen > idle_timeout:
                 log.warning("%s: nothing heard for %.0f s, stopping", self.id, idle_timeout)
@@ -116,6 +123,7 @@ class Agent:
                 k = max(ready)
                 self.decide(k)
                 self.forget(k)
+        self.counters["cpu_s"] = round(time.process_time() - cpu, 3)  # every thread of the process, serving
         self.publish_stats()
 
     def take(self, item: object) -> bool:
@@ -129,6 +137,8 @@ class Agent:
                 self.counters[f"forged_{messages.KINDS[type(item)]}"] += 1  # the clock is the simulator's alone
             case messages.Tick(done=True):
                 return False
+            case messages.Tick() if item.k == self.last_decided:
+                self.resend()  # the simulator is still waiting on this tick: someone missed something
             case messages.Tick():
                 self.ticks[item.k] = item
             case messages.State():
@@ -153,10 +163,18 @@ class Agent:
 
     def hear(self, report: messages.Report) -> None:
         """A peer's report reached this agent: the fault layer says whether and when it lands."""
-        self.heard.setdefault(report.sender, set()).add(report.k)
-        fate = self.faults.fate(report.sender, report.k, report.t)
-        if fate.delivered:
-            self.reports.setdefault(report.sender, {})[report.k] = (report, fate)
+        self.peers.hear(report, self.faults.fate(report.sender, report.k, report.t))
+
+    def resend(self) -> None:
+        """Republish the last two reports and the last command, byte for byte (see the module docstring)."""
+        self.counters["resends"] += 1  # heard a tick again that it had decided
+        for key, payload in self.sent.values():
+            self.bus.publish_raw(key, payload)
+
+    def publish(self, key: str, msg: messages.Report | messages.Command, kept: str) -> None:
+        """Publish a message and keep its payload under `kept` for `resend`."""
+        self.sent[kept] = (key, self.bus.seal(key, msg))
+        self.bus.publish_raw(*self.sent[kept])
 
     def announce(self) -> None:
         """Tell the simulator which nodes this one can hear (see `messages.Links`)."""
@@ -173,9 +191,7 @@ class Agent:
             self.bus.drop_token(token)
         elif what == "resume":
             self.paused = False
-            self.ticks.clear(), self.states.clear(), self.obstacles.clear()
-            self.bus.token(token)
-            self.announce()
+            self.ticks.clear(), self.states.clear(), self.obstacles.clear(), self.bus.token(token), self.announce()
         return True
 
     def ready(self, k: int) -> bool:
@@ -184,28 +200,25 @@ class Agent:
             return False
         if self.realtime or self.last_decided != k - 1:
             return True  # the first tick, or rejoining: no report of k-1 is owed to us
-        owed = set(self.ticks[k].alive) & set(self.last_alive) - {self.id}
-        missing = [p for p in sorted(owed) if p in self.alive_peers and (k - 1) not in self.heard.get(p, set())]
+        # owed: the report of k-1 of every peer the simulator lists as alive at k-1 and k (it
+        # answered tick k-1, so it published that report first), whatever its token here says
+        missing = [p for p in self.ticks[k].alive if p != self.id and p in self.last_alive and not self.peers.heard_from(p, k - 1)]
         if not missing:
             self.waiting_since = None
             return True
         now = time.monotonic()
         if self.waiting_since is None:
             self.waiting_since = now
-        if now - self.waiting_since > self.peer_wait:
-            log.warning("%s: tick %d: no report from %s after %.0f s, deciding without", self.id, k, missing, self.peer_wait)
-            self.counters["late_peers"] += 1
-            self.waiting_since = None
-            return True
-        return False
+        if any(p in self.alive_peers for p in missing) or now - self.waiting_since <= self.peer_wait:
+            return False  # on its way (or resent: `resend`)
+        log.warning("%s: tick %d: %s gone for %.0f s without its report, deciding without", self.id, k, sorted(missing), self.peer_wait)
+        self.counters["late_peers"] += 1
+        self.waiting_since = None
+        return True
 
     def snapshot(self, k: int) -> pilot.Snapshot:
         state, tick = self.states[k], self.ticks[k]
-        reports = {}
-        for peer, by_tick in self.reports.items():
-            visible = [j for j, (_, fate) in by_tick.items() if j <= k - 1 and fate.arrival <= state.t + 1e-9]
-            if visible:
-                reports[peer] = by_tick[max(visible)][0]
+        reports = self.peers.visible(k - 1, state.t)
         contacts = {cid: pilot.Contact(cid, *map(float, row)) for cid, row in zip(state.contact_ids, state.contacts)}
         leader = formation.elect_leader(self.scenario.vessels, set(tick.alive) | {self.id})  # see Snapshot.live
         role = "leader" if leader == self.id else "follower"
@@ -227,9 +240,7 @@ class Agent:
             # tick k or later that faster peers may have sent already (they are owed to the
             # next decision, whatever the order of arrival).
             self.counters["rejoins"] += 1
-            for by_tick in self.reports.values():
-                for j in [j for j in by_tick if j < k]:
-                    del by_tick[j]
+            self.peers.drop_before(k)
         self.counters["skipped_ticks"] += k - (0 if self.last_decided is None else self.last_decided + 1)
         snap = self.snapshot(k)
         if snap.leader_id != self.leader and self.leader is not None:
@@ -238,6 +249,7 @@ class Agent:
         started = time.perf_counter()
         out, self.memory = pilot.step(self.pilot, snap, self.memory)
         elapsed = time.perf_counter() - started
+        self.counters["decide_s"] += elapsed
         for mode in out.peer_modes.values():
             self.counters[f"peer_{mode}"] += 1
         self.counters["fallback"] += int(out.fallback)
@@ -268,8 +280,11 @@ class Agent:
             fallback=out.fallback,
             peer_modes=out.peer_modes,
         )
-        self.bus.publish(self.keys.report(self.id), report)
-        self.bus.publish(self.keys.command(self.id), command)
+        self.sent.pop("report-1", None)
+        if "report" in self.sent:
+            self.sent["report-1"] = self.sent.pop("report")  # the report of k-1 stays owed during tick k
+        self.publish(self.keys.report(self.id), report, "report")
+        self.publish(self.keys.command(self.id), command, "command")
         self.counters["decisions"] += 1
         self.last_decided, self.last_alive = k, self.ticks[k].alive
 
@@ -278,15 +293,10 @@ class Agent:
         for store in (self.ticks, self.states, self.obstacles):
             for j in [j for j in store if j <= k]:
                 del store[j]
-        keep_from = k - int(self.scenario.controller.horizon / self.scenario.run.control_interval) - 2
-        for by_tick in self.reports.values():
-            for j in [j for j in by_tick if j < keep_from]:
-                del by_tick[j]
-        for heard in self.heard.values():
-            heard.difference_update([j for j in heard if j < k - 1])
+        self.peers.forget(k, k - int(self.scenario.controller.horizon / self.scenario.run.control_interval) - 2)
 
     def publish_stats(self) -> None:
-        counters = dict(self.counters) | {
+        counters = dict(self.counters) | self.bus.timers() | {
             "rejected": sum(self.bus.rejected.values()),
             "rejections": self.bus.rejection_counts(),
             "links": self.faults.summary(),
@@ -294,6 +304,55 @@ class Agent:
         name = f"vessel-agent:{self.id}"
         stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
         self.bus.publish(self.keys.stats_of(self.id), stats)
+
+
+class PeerReports:
+    """The peers' reports an agent holds: which ticks' reports reached its fault layer
+    (`heard`, what lockstep waits on) and those the layer delivered, with their fate."""
+
+    def __init__(self) -> None:
+        self.heard: dict[str, set[int]] = {}
+        self.reports: dict[str, dict[int, tuple[messages.Report, Fate]]] = {}
+        self.floor: int | None = None  # no report older than this is held (None: not known)
+
+    def hear(self, report: messages.Report, fate: Fate) -> None:
+        self.heard.setdefault(report.sender, set()).add(report.k)
+        if fate.delivered:
+            self.reports.setdefault(report.sender, {})[report.k] = (report, fate)
+            if self.floor is not None and report.k < self.floor:
+                self.floor = report.k  # a straggler: the next `forget` looks that far back
+
+    def heard_from(self, peer: str, k: int) -> bool:
+        return k in self.heard.get(peer, ())
+
+    def visible(self, newest: int, t: float) -> dict[str, messages.Report]:
+        """Each peer's newest report no newer than tick `newest` that is visible at time t."""
+        out = {}
+        for peer, by_tick in self.reports.items():
+            for j in range(newest, min(by_tick, default=newest + 1) - 1, -1):  # newest first
+                entry = by_tick.get(j)
+                if entry is not None and entry[1].arrival <= t + 1e-9:
+                    out[peer] = entry[0]
+                    break
+        return out
+
+    def drop_before(self, k: int) -> None:
+        for by_tick in self.reports.values():
+            for j in [j for j in by_tick if j < k]:
+                del by_tick[j]
+
+    def forget(self, k: int, keep_from: int) -> None:
+        """After deciding tick k: drop reports older than keep_from, and what was heard before k-1.
+
+        Only the ticks that aged out since the last call are visited (one, in a steady run)."""
+        if self.floor is None or self.floor > keep_from:
+            self.floor = min([keep_from, *(j for by_tick in self.reports.values() for j in by_tick)])
+        for by_tick in self.reports.values():
+            for j in range(self.floor, keep_from):
+                by_tick.pop(j, None)
+        for heard in self.heard.values():
+            heard.difference_update([j for j in heard if j < k - 1])
+        self.floor = keep_from
 
 
 def warm_up(pilot_: pilot.Pilot, scenario: Scenario, vessel_id: str) -> None:

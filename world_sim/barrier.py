@@ -5,6 +5,13 @@ An agent whose liveliness token drops is not waited for (the simulator takes it 
 just thawed may have missed it while its links came back); one silent for `step_timeout`
 s is dropped from the barrier for good. With a deadline instead (realtime), the tick
 takes whatever came by then.
+
+In lockstep a token that drops without a fault to explain it is held in doubt for `grace`
+s before the agent counts as lost (`down`, `confirm`): a process starved past its lease
+(on a loaded machine, in a large peer mesh) loses its links and tokens for a moment and
+gets them back, and taking it out of the barrier then would make the run depend on timing.
+The tick waits meanwhile; an agent back in time was never lost. A fault's token (a kill,
+a pause, announced by the simulator) and a realtime run's go at once.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from fleet.wire.messages import Command, Obstacles
 
 log = logging.getLogger(__name__)
 RESEND = 0.5  # s of wall time before a late agent gets its tick again
+GRACE = 10.0  # s a lockstep agent's token may be gone, without a fault, before the agent is lost
 
 
 class Barrier:
@@ -32,6 +40,33 @@ class Barrier:
         self.rejoining: set[str] = set()
         self.commands: dict[str, Command] = {}  # each agent's newest
         self.obstacles: dict[int, Obstacles] = {}  # by tick
+        self.doubtful: dict[str, float] = {}  # agents whose token went without a fault: since when
+        self.grace = GRACE
+
+    def down(self, vessel: str, at_once: bool) -> bool:
+        """An agent's token went: True if it is lost now (at_once: a fault, or realtime), else held in doubt."""
+        if at_once or self.grace <= 0.0:
+            self.doubtful.pop(vessel, None)
+            self.alive.discard(vessel)
+            return True
+        self.doubtful.setdefault(vessel, self.clock())
+        return False
+
+    def up(self, vessel: str) -> bool:
+        """An agent's token is there: True if it was lost (it is back), False if it never was."""
+        was_lost = vessel not in self.alive and vessel not in self.doubtful
+        self.doubtful.pop(vessel, None)
+        self.alive.add(vessel)
+        return was_lost
+
+    def confirm(self) -> list[str]:
+        """The agents in doubt for longer than the grace, now lost (out of `alive`)."""
+        now = self.clock()
+        gone = sorted(v for v, since in self.doubtful.items() if now - since > self.grace)
+        for v in gone:
+            del self.doubtful[v]
+            self.alive.discard(v)
+        return gone
 
     def take(self, msg: Command | Obstacles) -> None:
         """File a command or an obstacle report."""

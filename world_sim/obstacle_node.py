@@ -29,6 +29,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     bus.token(keys.alive("obstacle-gen", NAME))
     sent = forged = 0
     sim_lost_at: float | None = None
+    cpu = time.process_time()
     last_seen = time.monotonic()
     while True:
         item = inbox.get(0.2)
@@ -49,6 +50,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
             case messages.Tick(k=k, t=t):
                 bus.publish(keys.obstacles, messages.Obstacles(sender=NAME, k=k, t=t, ids=field.ids, circles=field.at(t)))
                 sent += 1
-    counters = {"sent": sent, "forged_tick": forged, "rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
+    counters = {"sent": sent, "forged_tick": forged, "cpu_s": round(time.process_time() - cpu, 3)} | bus.timers()
+    counters |= {"rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
     bus.publish(keys.stats_of(NAME), stats)

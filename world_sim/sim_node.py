@@ -22,7 +22,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from fleet.core import formation
+from fleet.core.model import X, Y, course, speed
 from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
@@ -71,6 +74,8 @@ class Simulator:
         self.finished = False  # after the last tick, agents leaving is not news
         self.fault_stage: dict[int, int] = {}  # index into scenario.faults -> 0 pending, 1 under way, 2 over
         self.hears: dict[str, set[str]] = {}  # which nodes each agent says it hears
+        self.faulted: set[str] = set()  # agents a fault is taking down now
+        self.phases: dict[str, float] = dict.fromkeys(("publish_s", "barrier_s", "cpu_s"), 0.0)  # the loop's own time, s
         self.validator = Validator(scenario)
 
     @property
@@ -82,7 +87,7 @@ class Simulator:
         k, put = self.keys, self.inbox.put
         self.bus.use(self.validator)
         self.bus.subscribe(k.all_commands, messages.Command, put)
-        self.bus.subscribe(k.clock, messages.Tick, put)  # only to count forged ticks
+        self.bus.subscribe(k.clock, messages.Tick, put, remote=True)  # only to count forged ticks
         self.bus.subscribe(k.obstacles, messages.Obstacles, put)
         self.bus.subscribe(k.stats, messages.Stats, put)
         self.bus.subscribe(k.events, messages.Event, put)
@@ -112,15 +117,12 @@ class Simulator:
                 self.admission.rejected["tick_forged"] += 1
             case Liveliness(role="agent", name=vessel, alive=up) if vessel in self.agent_ids:
                 if up:
-                    self.alive.add(vessel)
-                    if vessel in self.lost and not self.finished:
+                    if self.barrier.up(vessel) and vessel in self.lost and not self.finished:
                         self.lost.discard(vessel)
                         self.world.events.append({"t": self.world.t, "kind": "agent_back", "vessel": vessel})
                 elif vessel in self.alive and not self.finished:
-                    self.alive.discard(vessel)
-                    self.lost.add(vessel)
-                    self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
-                    log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
+                    if self.barrier.down(vessel, at_once=self.realtime is not None or vessel in self.faulted):
+                        self.lose(vessel)
             case Liveliness(role="obstacle-gen", alive=up):
                 self.obstacle_gen_alive = up
             case messages.Stats():
@@ -130,14 +132,22 @@ class Simulator:
             case messages.Event() if item.sender != NAME:
                 self.admission.rejected["event_sender"] += 1  # only the simulator tells what happened
 
+    def lose(self, vessel: str) -> None:
+        self.lost.add(vessel)
+        self.world.events.append({"t": self.world.t, "kind": "agent_lost", "vessel": vessel})
+        log.warning("world-sim: lost agent %s at t=%.1f", vessel, self.world.t)
+
     def poll(self, timeout: float = 0.05) -> None:
-        """Take the next inbox item, waiting up to `timeout` s for one."""
-        self.take(self.inbox.get(timeout))
+        """Take what has arrived, waiting up to `timeout` s for something; then the agents in doubt too long are lost."""
+        for item in self.inbox.get_all(timeout) or [None]:
+            self.take(item)
+        for vessel in self.barrier.confirm():
+            self.lose(vessel)
 
     def wait_for_nodes(self) -> None:
         """Block until every agent and the obstacle generator hold a liveliness token."""
         deadline = time.monotonic() + self.startup_timeout
-        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(self.linked(v) for v in self.agent_ids)):
+        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(linked(self, v) for v in self.agent_ids)):
             if time.monotonic() > deadline:
                 missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
                 raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
@@ -148,20 +158,11 @@ class Simulator:
         self.world.events.append({"t": self.world.t, "kind": kind, **data})
         self.bus.publish(self.keys.events, messages.Event(sender=NAME, t=self.world.t, kind=kind, data=dict(data)))
 
-    def linked(self, vessel: str) -> bool:
-        """Whether an agent and every other live agent hear each other (their links are up:
-        over Zenoh peers do not relay, and a link's declarations come before its tokens)."""
-        others = self.alive - {vessel}
-        hears = self.hears.get(vessel, set())
-        if self.obstacle_gen_alive and "obstacle-gen" not in hears:
-            return False  # its obstacle reports come over a link of their own
-        return others <= hears and all(vessel in self.hears.get(o, set()) for o in others)
-
     def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
         """Wait until an agent's liveliness is as wanted (a fault has taken effect); one
         coming back must also hear every live agent, or it would miss their reports."""
         deadline = time.monotonic() + timeout
-        while (vessel in self.alive) != up or (up and not self.linked(vessel)):
+        while (vessel in self.alive) != up or (up and not linked(self, vessel)):
             if time.monotonic() > deadline:
                 log.warning("world-sim: %s did not %s within %.0f s", vessel, "come back" if up else "go", timeout)
                 return False
@@ -177,8 +178,12 @@ class Simulator:
         for i, fault in enumerate(self.scenario.faults):
             stage = self.fault_stage.get(i, 0)
             if stage == 0 and t >= fault.at - 1e-9:
+                self.faulted.add(fault.vessel)  # its token's going is the fault's doing: no grace
+                if fault.vessel in self.barrier.doubtful and self.barrier.down(fault.vessel, at_once=True):
+                    self.lose(fault.vessel)
                 self.emit("fault", vessel=fault.vessel, fault=fault.kind, duration=fault.duration)
                 self.wait_token(fault.vessel, up=False, timeout=15.0)
+                self.faulted.discard(fault.vessel)
                 self.fault_stage[i] = 1 if fault.kind in ("pause", "restart") else 2
             elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
                 self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
@@ -205,8 +210,9 @@ class Simulator:
         try:
             self.start()
             self.wait_for_nodes()
-            started = time.monotonic()
+            started, cpu = time.monotonic(), time.process_time()
             self.loop(started, progress)
+            self.phases["cpu_s"] = time.process_time() - cpu
         except BaseException as exc:
             self.finish(time.monotonic() - started, reason=rundir.reason_of(exc))
             raise
@@ -227,7 +233,7 @@ class Simulator:
             if self.realtime:
                 while time.monotonic() < started + t / self.realtime:
                     self.poll(max(0.0, started + t / self.realtime - time.monotonic()))
-            self.publish_tick(k, t, waiting)
+            publish_tick(self, k, t, waiting)
             tick_cmds, obs = self.collect(k, t, waiting, started)
             targets = {}
             for vessel, cmd in tick_cmds.items():
@@ -251,31 +257,22 @@ class Simulator:
         self.sent_ticks.add((tick.k, tick.done))
         self.bus.publish(self.keys.clock, tick)
 
-    def publish_tick(self, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
-        """The tick and every vessel's state (or only some vessels', when resending)."""
-        world = self.world
-        self.validator.at(k)  # the window of what the simulator accepts follows its clock
-        self.publish_clock(messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
-        for vessel in self.agent_ids:
-            if only is None or vessel in only:
-                ids, rows = world.contacts(vessel)
-                x = world.states[world.index(vessel)]
-                state = messages.State(sender=NAME, k=k, t=t, vessel=vessel, x=x, contact_ids=tuple(ids), contacts=rows)
-                self.bus.publish(self.keys.state(vessel), state)
-
     def collect(self, k: int, t: float, waiting: tuple[str, ...], started: float) -> tuple[dict[str, messages.Command], messages.Obstacles]:
         """Tick k's commands and obstacle report: every live agent's (lockstep), or what came
         by the tick's wall-clock deadline (realtime)."""
         deadline = None
         if self.realtime:
             deadline = started + (t + self.scenario.run.control_interval) / self.realtime
-        return self.barrier.collect(
+        waited = time.perf_counter()
+        out = self.barrier.collect(
             k,
             poll=self.poll,
-            resend=lambda owed: self.publish_tick(k, t, waiting, only=owed),
+            resend=lambda owed: publish_tick(self, k, t, waiting, only=owed),
             generator_alive=lambda: self.obstacle_gen_alive,
             deadline=deadline,
         )
+        self.phases["barrier_s"] += time.perf_counter() - waited
+        return out
 
     def collect_stats(self, timeout: float = 3.0) -> None:
         """Wait briefly for the end-of-run counters of every node still alive."""
@@ -293,6 +290,44 @@ class Simulator:
         return result
 
 
+def linked(sim: Simulator, vessel: str) -> bool:
+    """Whether an agent and every other live agent hear each other (their links are up:
+    over Zenoh peers do not relay, and a link's declarations come before its tokens)."""
+    others = sim.alive - {vessel}
+    hears = sim.hears.get(vessel, set())
+    if sim.obstacle_gen_alive and "obstacle-gen" not in hears:
+        return False  # its obstacle reports come over a link of their own
+    return others <= hears and all(vessel in sim.hears.get(o, set()) for o in others)
+
+
+def publish_tick(sim: Simulator, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:
+    """The tick and every vessel's state (or only some vessels', when resending)."""
+    started, world = time.perf_counter(), sim.world
+    sim.validator.at(k)  # the window of what the simulator accepts follows its clock
+    sim.publish_clock(messages.Tick(sender=NAME, k=k, t=t, alive=waiting))
+    for i, (vessel, (ids, rows)) in enumerate(zip(sim.agent_ids, radar(world))):
+        if only is None or vessel in only:
+            state = messages.State(sender=NAME, k=k, t=t, vessel=vessel, x=world.states[i], contact_ids=tuple(ids), contacts=rows)
+            sim.bus.publish(sim.keys.state(vessel), state)
+    sim.phases["publish_s"] += time.perf_counter() - started
+
+
+def radar(world: World) -> list[tuple[list[str], np.ndarray]]:
+    """Every vessel's radar contacts, in vessel order: `World.contacts` of each, in one pass.
+
+    The distances as one array per vessel and each vessel's course and speed once per
+    tick, instead of per pair: the same numbers bit for bit (the same float operations)."""
+    states, ids = world.states, world.ids
+    d_a = world.scenario.controller.detection_range
+    kinematics = [(states[j, X], states[j, Y], course(states[j]), speed(states[j])) for j in range(len(ids))]
+    out = []
+    for i in range(len(ids)):
+        near = np.flatnonzero(np.hypot(states[:, X] - states[i, X], states[:, Y] - states[i, Y]) <= d_a)
+        js = [int(j) for j in near if j != i]
+        out.append(([ids[j] for j in js], np.array([kinematics[j] for j in js]).reshape(-1, 4)))
+    return out
+
+
 def metrics_of(sim: Simulator, wall: float, reason: str | None) -> dict:
     """metrics.json of a simulator's run so far (`reason`: why it ended early, or None)."""
     stats = sorted(sim.stats.values(), key=lambda s: s.name)
@@ -306,10 +341,15 @@ def metrics_of(sim: Simulator, wall: float, reason: str | None) -> dict:
         nodes=nodes,
         comms=rundir.comms_of(stats, sum(sim.bus.rejected.values())),
         rejected=rundir.rejections({NAME: sim.bus.rejection_counts()} | {s.name: s.counters.get("rejections", {}) for s in stats}, {NAME: sim.admission.rejected}),
-        node_counters={s.name: {k: v for k, v in s.counters.items() if k not in ("links", "rejections")} for s in stats},
+        node_counters={NAME: sim_counters(sim)} | {s.name: {k: v for k, v in s.counters.items() if k not in ("links", "rejections")} for s in stats},
         meta=sim.meta,
         reason=reason,
     )
+
+
+def sim_counters(sim: Simulator) -> dict[str, float]:
+    """The simulator's own loop counters: CPU, publishing ticks and states, waiting at the barrier, its bus."""
+    return {k: round(v, 4) for k, v in sim.phases.items()} | sim.bus.timers() | {"ticks": sim.world.k + 1}
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: Any) -> dict:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import fnmatch
 import logging
 import threading
+import time
 from abc import ABC, abstractmethod
 from collections import Counter
 from collections.abc import Callable
@@ -35,7 +36,7 @@ Watcher = Callable[[str, bool], None]
 class Check(Protocol):
     """What a bus asks of a validator: why a decoded message is refused, or None."""
 
-    def check(self, key: str, msg: Any, body: bytes = b"") -> str | None: ...
+    def check(self, key: str, msg: Any, body: bytes = b"", digest: bytes | None = None) -> str | None: ...
 
 
 def matches(pattern: str, key: str) -> bool:
@@ -59,6 +60,12 @@ class Bus(ABC):
         self.rejections: Counter[tuple[str, str]] = Counter()  # by (key kind, reason)
         self._logged: set[tuple[str, str]] = set()
         self._lock = threading.Lock()
+        # Seconds spent in the codec (encode + seal; unseal + decode + validate) and in handing
+        # payloads to the transport, summed over threads without a lock (a statistic: a rare
+        # lost update is harmless); the nodes report them in their end-of-run counters.
+        self.codec_s = 0.0
+        self.publish_s = 0.0
+        self.delivered = 0
 
     def use(self, validator: Check) -> None:
         """Judge every decoded message with `validator` before it reaches a handler."""
@@ -86,31 +93,48 @@ class Bus(ABC):
 
     def seal(self, key: str, msg: Any) -> bytes:
         """A message as the payload to publish on key: encoded, and sealed with the run key."""
-        return messages.seal(messages.encode(msg), key, self.key)
+        started = time.perf_counter()
+        payload = messages.seal(messages.encode(msg), key, self.key)
+        self.codec_s += time.perf_counter() - started
+        return payload
+
+    def publish(self, key: str, msg: Any) -> None:
+        """Encode, seal and put a message on key."""
+        self.publish_raw(key, self.seal(key, msg))
 
     def deliver(self, key: str, payload: bytes, expect: type | None, handler: Handler) -> None:
-        """Check, decode and validate a payload for a subscriber, or count and drop it; never raise."""
+        """Check, decode and validate a payload for a subscriber, or count and drop it; never raise.
+
+        The payload's signature doubles as its digest for the validator's duplicate check (a
+        sealed payload is not hashed twice)."""
+        started = time.perf_counter()
         try:
             body = messages.unseal(payload, key, self.key)
             msg = messages.decode(body, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
         except messages.Rejected as exc:
+            self.codec_s += time.perf_counter() - started
             self.reject(key, exc.reason, str(exc))
             return
-        reason = self.validator.check(key, msg, body) if self.validator is not None else None
+        digest = payload[len(body) :] if len(payload) > len(body) else None
+        reason = self.validator.check(key, msg, body, digest) if self.validator is not None else None
+        self.codec_s += time.perf_counter() - started
         if reason is not None:
             self.reject(key, reason)
             return
+        self.delivered += 1
         handler(msg)
 
-    @abstractmethod
-    def publish(self, key: str, msg: Any) -> None: ...
+    def timers(self) -> dict[str, float]:
+        """What the bus spent, for a node's end-of-run counters: codec and publish seconds, messages delivered."""
+        return {"codec_s": round(self.codec_s, 4), "publish_s": round(self.publish_s, 4), "delivered": self.delivered}
 
     @abstractmethod
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on a key as they are (for tests that feed the bus garbage)."""
 
     @abstractmethod
-    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None: ...
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler, remote: bool = False) -> None:
+        """Hand every message on pattern to handler; remote: not the ones this bus publishes itself."""
 
     @abstractmethod
     def token(self, key: str) -> None:
@@ -149,7 +173,7 @@ class Hub:
 
     def __init__(self) -> None:
         self.lock = threading.RLock()
-        self.subs: list[tuple[str, Callable[[str, bytes], None], MemoryBus]] = []
+        self.subs: list[tuple[str, Callable[[str, bytes], None], MemoryBus, bool]] = []  # pattern, callback, owner, remote only
         self.tokens: dict[str, MemoryBus] = {}
         self.watchers: list[tuple[str, Watcher, MemoryBus]] = []
         self.served: dict[str, bytes] = {}
@@ -163,21 +187,18 @@ class MemoryBus(Bus):
         self.hub = hub
         self.closed = False
 
-    def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, self.seal(key, msg))
-
     def publish_raw(self, key: str, payload: bytes) -> None:
         with self.hub.lock:
-            targets = [cb for pat, cb, owner in self.hub.subs if not owner.closed and matches(pat, key)]
+            targets = [cb for pat, cb, owner, remote in self.hub.subs if not owner.closed and not (remote and owner is self) and matches(pat, key)]
         for cb in targets:
             cb(key, payload)
 
-    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None:
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler, remote: bool = False) -> None:
         def on_sample(key: str, payload: bytes) -> None:
             self.deliver(key, payload, expect, handler)
 
         with self.hub.lock:
-            self.hub.subs.append((pattern, on_sample, self))
+            self.hub.subs.append((pattern, on_sample, self, remote))
 
     def token(self, key: str) -> None:
         with self.hub.lock:

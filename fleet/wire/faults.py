@@ -97,6 +97,18 @@ class FaultLayer:
         stats = self.stats.setdefault(sender, LinkStats())
         stats.sent += 1
         loss, latency, jitter = self._params(sender)
+        burst = self.comms.burst
+        if loss <= 0.0 and jitter <= 0.0 and (burst is None or burst.enter <= 0.0):
+            # no random loss, jitter or bursts on this link: no draw can change the fate, so
+            # none is made (a generator per report cost more than the rest of receiving it);
+            # the same result as the general case below
+            if self.partitioned(sender, t):
+                stats.dropped += 1
+                return Fate(False, float("inf"), float("inf"))
+            delay = max(0.0, latency)
+            stats.delivered += 1
+            stats.latency_sum += delay
+            return Fate(True, t + delay, delay)
         u_loss, u_jitter_a, _, u_burst_loss, u_jitter_b = self._draws(sender, k)
         lost = self.partitioned(sender, t) or u_loss < loss
         if not lost and self._bad(sender, k) and self.comms.burst is not None:

@@ -42,6 +42,21 @@ class Inbox:
 
         return on_change
 
+    def get_all(self, timeout: float) -> list[object]:
+        """Every item queued now, waiting up to `timeout` s for the first (empty: nothing came).
+
+        A node takes a whole batch before it looks at what it can do, instead of waking
+        and checking once per message."""
+        first = self.get(timeout)
+        if first is None:
+            return []
+        items = [first]
+        try:
+            while True:
+                items.append(self._queue.get_nowait())
+        except queue.Empty:
+            return items
+
     def get(self, timeout: float) -> object | None:
         """The next item, or None after `timeout` s of nothing."""
         try:

@@ -134,16 +134,20 @@ class Validator:
         with self._lock:
             self._advance(k)
 
-    def check(self, key: str, msg: Any, body: bytes = b"") -> str | None:
+    def check(self, key: str, msg: Any, body: bytes = b"", digest: bytes | None = None) -> str | None:
         """Why `msg`, heard on `key`, is refused (a reason of the module docstring), or None.
 
-        body: the message's encoded bytes; a duplicate is the same bytes again."""
+        body: the message's encoded bytes; a duplicate is the same bytes again. digest: a
+        digest of them the caller already holds (the payload's HMAC tag, which names the
+        bytes as well as a hash does), so that they are not hashed twice; else BLAKE2b."""
         judge = self._checks.get(type(msg))
         reason = judge(key, msg) if judge is not None else None
         if reason is not None or not hasattr(msg, "k"):
             return reason
+        if digest is None:
+            digest = hashlib.blake2b(body, digest_size=16).digest()
         with self._lock:
-            return self._window(msg, hashlib.blake2b(body, digest_size=16).digest())
+            return self._window(msg, digest)
 
     # -- the window -------------------------------------------------------------------
 

@@ -64,6 +64,7 @@ log = logging.getLogger(__name__)
 
 MODES = ("peer", "client", "router")
 _LOCKSTEP_SUFFIXES = ("/state", "/command", "/clock")
+DIRECT_CALLBACKS = True  # subscribers' callbacks on Zenoh's own thread (see `ZenohBus.subscribe`)
 
 
 def free_port() -> int:
@@ -289,11 +290,9 @@ class ZenohBus(Bus):
                 self._publishers[key] = pub
             return pub
 
-    def publish(self, key: str, msg: Any) -> None:
-        self.publish_raw(key, self.seal(key, msg))
-
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""
+        started = time.perf_counter()
         pub = self._publisher(key)
         if pub is None:
             return
@@ -302,6 +301,7 @@ class ZenohBus(Bus):
         except zenoh.ZError:
             if not self._closed:  # closed meanwhile, by another thread: as above
                 raise
+        self.publish_s += time.perf_counter() - started
 
     # -- subscribing --------------------------------------------------------
 
@@ -318,7 +318,11 @@ class ZenohBus(Bus):
                 raise RuntimeError(f"{self.name}: bus is closed")
             self._entities.append(make())
 
-    def subscribe(self, pattern: str, expect: type | None, handler: Handler) -> None:
+    def subscribe(self, pattern: str, expect: type | None, handler: Handler, remote: bool = False) -> None:
+        """Deliver on Zenoh's receiving thread itself (`zenoh.handlers.Callback` with
+        ``indirect=False``): no Python thread per subscriber, no hand-off between threads per
+        sample. remote: only samples from other sessions (Locality.REMOTE)."""
+
         def on_sample(sample: zenoh.Sample) -> None:
             try:
                 if sample.kind == zenoh.SampleKind.PUT:
@@ -326,7 +330,9 @@ class ZenohBus(Bus):
             except BaseException:  # nothing may escape into Zenoh's thread
                 self._guard_failed("subscriber")
 
-        self._declare(lambda: self.session.declare_subscriber(pattern, on_sample))
+        origin = zenoh.Locality.REMOTE if remote else zenoh.Locality.ANY
+        callback = zenoh.handlers.Callback(on_sample, indirect=not DIRECT_CALLBACKS)
+        self._declare(lambda: self.session.declare_subscriber(pattern, callback, allowed_origin=origin))
 
     def token(self, key: str) -> None:
         with self._state:
