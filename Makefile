@@ -32,6 +32,7 @@ test: install
 bench: install
 	$(BIN)/python benchmarks/decision.py
 	$(BIN)/python benchmarks/runtime.py
+	$(BIN)/python benchmarks/scale.py
 	$(BIN)/python benchmarks/formation.py
 
 lint: install

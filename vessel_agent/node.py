@@ -246,10 +246,10 @@ class Agent:
         if snap.leader_id != self.leader and self.leader is not None:
             log.warning("%s: t=%.0f: %s leads now", self.id, snap.t, snap.leader_id)
         self.leader = snap.leader_id
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         out, self.memory = pilot.step(self.pilot, snap, self.memory)
         elapsed = time.perf_counter() - started
-        self.counters["decide_s"] += elapsed
+        self.counters["decide_s"] += time.thread_time() - cpu  # CPU; T is the wall time
         for mode in out.peer_modes.values():
             self.counters[f"peer_{mode}"] += 1
         self.counters["fallback"] += int(out.fallback)

@@ -60,7 +60,8 @@ class Bus(ABC):
         self.rejections: Counter[tuple[str, str]] = Counter()  # by (key kind, reason)
         self._logged: set[tuple[str, str]] = set()
         self._lock = threading.Lock()
-        # Seconds spent in the codec (encode + seal; unseal + decode + validate) and in handing
+        # CPU seconds (each thread's own clock, so preemption on a loaded machine is not in
+        # them) spent in the codec (encode + seal; unseal + decode + validate) and in handing
         # payloads to the transport, summed over threads without a lock (a statistic: a rare
         # lost update is harmless); the nodes report them in their end-of-run counters.
         self.codec_s = 0.0
@@ -93,9 +94,9 @@ class Bus(ABC):
 
     def seal(self, key: str, msg: Any) -> bytes:
         """A message as the payload to publish on key: encoded, and sealed with the run key."""
-        started = time.perf_counter()
+        started = time.thread_time()
         payload = messages.seal(messages.encode(msg), key, self.key)
-        self.codec_s += time.perf_counter() - started
+        self.codec_s += time.thread_time() - started
         return payload
 
     def publish(self, key: str, msg: Any) -> None:
@@ -107,17 +108,17 @@ class Bus(ABC):
 
         The payload's signature doubles as its digest for the validator's duplicate check (a
         sealed payload is not hashed twice)."""
-        started = time.perf_counter()
+        started = time.thread_time()
         try:
             body = messages.unseal(payload, key, self.key)
             msg = messages.decode(body, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
         except messages.Rejected as exc:
-            self.codec_s += time.perf_counter() - started
+            self.codec_s += time.thread_time() - started
             self.reject(key, exc.reason, str(exc))
             return
         digest = payload[len(body) :] if len(payload) > len(body) else None
         reason = self.validator.check(key, msg, body, digest) if self.validator is not None else None
-        self.codec_s += time.perf_counter() - started
+        self.codec_s += time.thread_time() - started
         if reason is not None:
             self.reject(key, reason)
             return

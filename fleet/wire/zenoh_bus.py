@@ -292,7 +292,7 @@ class ZenohBus(Bus):
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""
-        started = time.perf_counter()
+        started = time.thread_time()
         pub = self._publisher(key)
         if pub is None:
             return
@@ -301,7 +301,7 @@ class ZenohBus(Bus):
         except zenoh.ZError:
             if not self._closed:  # closed meanwhile, by another thread: as above
                 raise
-        self.publish_s += time.perf_counter() - started
+        self.publish_s += time.thread_time() - started
 
     # -- subscribing --------------------------------------------------------
 

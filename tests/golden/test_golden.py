@@ -37,3 +37,10 @@ def test_zenoh_run_matches_the_golden_hash(tmp_path):
     # Test two over Zenoh, one OS process per node: the same bytes as the memory bus
     run_zenoh(scenario_io.load(ROOT / "scenarios" / "paper-test-2.toml"), tmp_path)
     assert sha256(tmp_path / "timeseries.csv") == PINNED["paper-test-2"]
+
+
+def test_a_peer_mesh_run_matches_the_golden_hash(tmp_path):
+    # fleet-10 over a peer mesh (12 nodes, each linked to every other; peers do not relay):
+    # every owed report is waited for whatever a node's view of the tokens, so the same bytes
+    run_zenoh(scenario_io.load(ROOT / "scenarios" / "fleet-10.toml"), tmp_path, topology="peer")
+    assert sha256(tmp_path / "timeseries.csv") == PINNED["fleet-10"]
