@@ -134,6 +134,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             from fleet.tools.launcher import run_zenoh
 
             topology = topologies.resolve(args.topology, sc).text
+            warning = topologies.mesh_warning(args.topology, sc)
+            if warning is not None:
+                print(warning, file=sys.stderr)
             if args.secure and args.topology.kind == "routers":
                 print(f"fleet: --topology {args.topology.text}: a --secure run has one router (docs/security.md)", file=sys.stderr)
                 return EXIT_BAD_INPUT

@@ -56,11 +56,31 @@ def parse(text: str) -> Topology:
     raise TopologyError(f"--topology {text}: expected auto, peer, router or routers:N with 2 <= N <= {MAX_ROUTERS}")
 
 
+MESH_MAX = 10  # vessels: above this `auto` never makes a peer mesh
+
+
 def resolve(topology: Topology, scenario: Scenario) -> Topology:
-    """auto: a router above 10 vessels (one send per report instead of one per peer), else peers."""
+    """auto: a router above `MESH_MAX` vessels, else peers.
+
+    A router sends each report once instead of once per peer, and a peer mesh that large
+    does not hold together on a loaded machine: at 30 vessels (32 nodes, 496 links) starved
+    processes lose their lease, some agent-to-agent links drop and are not made again while
+    both ends stay linked to the simulator, and peers do not relay, so those pairs never
+    hear each other again (measured: four pairs cut within the first 20 ticks at load 50).
+    """
     if topology.kind != "auto":
         return topology
-    return Topology("router", 1) if len(scenario.vessels) > 10 else Topology("peer")
+    return Topology("router", 1) if len(scenario.vessels) > MESH_MAX else Topology("peer")
+
+
+def mesh_warning(topology: Topology, scenario: Scenario) -> str | None:
+    """What to tell a user who asks for a peer mesh of more than `MESH_MAX` vessels (see `resolve`)."""
+    if topology.kind != "peer" or len(scenario.vessels) <= MESH_MAX:
+        return None
+    return (
+        f"fleet: --topology peer with {len(scenario.vessels)} vessels: a mesh this large may lose agent-to-agent links "
+        "on a loaded machine, and then a lockstep run is no longer a function of its seed; --topology router is the default"
+    )
 
 
 def router_names(n: int) -> list[str]:

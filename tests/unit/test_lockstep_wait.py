@@ -125,3 +125,17 @@ def test_radar_gives_every_vessel_its_contacts_bit_for_bit():
         want_ids, want_rows = world.contacts(vessel)
         assert ids == want_ids
         assert rows.shape == want_rows.shape and rows.tobytes() == want_rows.tobytes()
+
+
+def test_auto_never_makes_a_mesh_above_ten_vessels_and_an_explicit_one_is_warned_of():
+    from dataclasses import replace
+
+    from fleet.tools import topology
+
+    big = replace(SCENARIO, vessels=VESSELS + tuple(
+        Vessel(f"f{i}", "follower", (-40.0 * i, 80.0), 0.0, P, slot=Slot(40.0 * i, 0.0, i)) for i in range(3, 12)))
+    assert topology.resolve(topology.parse("auto"), big).text == "router"
+    assert topology.resolve(topology.parse("auto"), SCENARIO).text == "peer"
+    assert "12 vessels" in topology.mesh_warning(topology.parse("peer"), big)
+    assert topology.mesh_warning(topology.parse("peer"), SCENARIO) is None
+    assert topology.mesh_warning(topology.parse("router"), big) is None
