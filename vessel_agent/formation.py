@@ -24,7 +24,7 @@ from fleet.core.params import PD, Slot
 
 __all__ = [
     "AIM_AHEAD", "PDState", "ahead_of", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
-    "leader_rpm_limit", "leader_wait_rpm", "line_distance", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
+    "leader_rpm_limit", "leader_wait_rpm", "line_at", "line_distance", "line_unit", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
 ]
 
 
@@ -101,9 +101,18 @@ def line_distance(slot: Slot, fleet_slots: tuple[Slot, ...]) -> float:
     sub-target then lies far behind the field. The line's spacing is instead the
     smallest along-track slot distance of the fleet, and follower k takes rank k in it.
     """
+    return line_at(slot, line_unit(fleet_slots))
+
+
+def line_unit(fleet_slots: tuple[Slot, ...]) -> float | None:
+    """The line's spacing: the fleet's smallest along-track slot distance over 1 m, m (None: none is)."""
     alongs = [s.distance * np.cos(s.angle) for s in fleet_slots if s.distance * np.cos(s.angle) > 1.0]
-    unit = min(alongs) if alongs else slot.distance * np.cos(slot.angle)
-    return float(slot.priority * unit)
+    return min(alongs) if alongs else None
+
+
+def line_at(slot: Slot, unit: float | None) -> float:
+    """`line_distance` with the fleet's `line_unit` worked out already (a pilot keeps it)."""
+    return float(slot.priority * (unit if unit is not None else slot.distance * np.cos(slot.angle)))
 
 
 def hazard(clearance: float, d_r: float) -> float:

@@ -304,8 +304,7 @@ class Agent:
             "rejections": self.bus.rejection_counts(),
             "links": self.faults.summary(),
         }
-        name = f"vessel-agent:{self.id}"
-        stats = messages.Stats(sender=self.id, name=name, pid=os.getpid(), host=socket.gethostname(), counters=counters)
+        stats = messages.Stats(sender=self.id, name=f"vessel-agent:{self.id}", pid=os.getpid(), host=socket.gethostname(), counters=counters)
         self.bus.publish(self.keys.stats_of(self.id), stats)
 
 

@@ -16,6 +16,7 @@ What a vessel knows of a peer, best first (docs/paper-notes.md, "Sec. IV-C"):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -24,7 +25,7 @@ from fleet.core import geometry
 from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
-from fleet.core.report import Report
+from fleet.core.report import Report, usable
 from vessel_agent import colregs, formation, route
 from vessel_agent import drift as drift_estimate
 from vessel_agent.cas import Decision, Peer, decide
@@ -115,7 +116,12 @@ class Pilot:
         """How far astern `slot` sails in a line (B = 0), m; None for the paper's eq. 17."""
         if self.controller.formation != "track":
             return None
-        return formation.line_distance(slot, tuple(v.slot for v in self.fleet if v.slot is not None))
+        return formation.line_at(slot, self.line_unit)
+
+    @functools.cached_property
+    def line_unit(self) -> float | None:
+        """The fleet's line spacing (`formation.line_unit`), worked out once, not per call."""
+        return formation.line_unit(tuple(v.slot for v in self.fleet if v.slot is not None))
 
 
 def peer_view(report: Report | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
@@ -137,9 +143,9 @@ def peer_view(report: Report | None, contact: Contact | None, now: float, c: Con
 def held(contact: Contact, horizon: float) -> tuple[np.ndarray, np.ndarray]:
     """The track of a hull whose agent is gone: where its radar contact is now, for the horizon.
 
-    It replaces both the peer's last plan and its constant-velocity contact. No agent commands it, so its thruster winds down once its last command times out
-    (`command_timeout`) and it stops, a few tens of metres on, not the speed * horizon
-    (135 m at 9 m/s) that constant velocity puts it. Seen at constant velocity, a follower
+    It replaces the peer's last plan and its constant-velocity contact. Uncommanded, its
+    thruster winds down after `command_timeout` and it stops a few tens of metres on, not
+    the speed * horizon (135 m at 9 m/s) that constant velocity puts it. Seen at constant velocity, a follower
     astern of a peer just cut off ran up to the slowing hull, stopped 17 m off pointing at
     it, and its lag held the leader back (eq. 19) until the peer returned: goals 0/3 in
     paper Test one after a 120 s loss at t = 80 s (tests/scenario/test_faults.py).
@@ -374,16 +380,6 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
         limit = own_limit
     waited = memory.waited + (1.0 - (limit / own_limit) ** 2) * pilot.interval if own_limit > 0.0 else memory.waited
     return limit, replace(memory, progress=tuple(progress), waited=waited)
-
-
-def usable(report: Report) -> bool:
-    """Whether a peer's report can be used: finite numbers, a (J, 2) plan of J >= 2 points
-    and a positive step (the bus validates what it delivers; the pilot never trusts it)."""
-    plan = report.plan
-    numbers = (report.t, report.x, report.y, report.course, report.speed, report.n, report.plan_step)
-    if not isinstance(plan, np.ndarray) or plan.ndim != 2 or plan.shape[1] != 2 or len(plan) < 2:
-        return False
-    return bool(np.isfinite(plan).all()) and all(np.isfinite(numbers)) and report.plan_step > 0.0
 
 
 def guarded(snap: Snapshot) -> Snapshot:

@@ -31,3 +31,13 @@ class Report:
     arrived: bool
     plan: np.ndarray
     plan_step: float
+
+
+def usable(report: Report) -> bool:
+    """Whether a peer's report can be used: finite numbers, a (J, 2) plan of J >= 2 points
+    and a positive step (the bus validates what it delivers; the pilot never trusts it)."""
+    plan = report.plan
+    numbers = (report.t, report.x, report.y, report.course, report.speed, report.n, report.plan_step)
+    if not isinstance(plan, np.ndarray) or plan.ndim != 2 or plan.shape[1] != 2 or len(plan) < 2:
+        return False
+    return bool(np.isfinite(plan).all()) and all(np.isfinite(numbers)) and report.plan_step > 0.0

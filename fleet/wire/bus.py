@@ -175,6 +175,7 @@ class Hub:
     def __init__(self) -> None:
         self.lock = threading.RLock()
         self.subs: list[tuple[str, Callable[[str, bytes], None], MemoryBus, bool]] = []  # pattern, callback, owner, remote only
+        self.routes: dict[str, list[tuple[Callable[[str, bytes], None], MemoryBus, bool]]] = {}  # key -> matching subs, in order
         self.tokens: dict[str, MemoryBus] = {}
         self.watchers: list[tuple[str, Watcher, MemoryBus]] = []
         self.served: dict[str, bytes] = {}
@@ -190,7 +191,10 @@ class MemoryBus(Bus):
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         with self.hub.lock:
-            targets = [cb for pat, cb, owner, remote in self.hub.subs if not owner.closed and not (remote and owner is self) and matches(pat, key)]
+            route = self.hub.routes.get(key)
+            if route is None:  # the keys of a run are few; match each against the patterns once
+                route = self.hub.routes[key] = [(cb, owner, remote) for pat, cb, owner, remote in self.hub.subs if matches(pat, key)]
+            targets = [cb for cb, owner, remote in route if not owner.closed and not (remote and owner is self)]
         for cb in targets:
             cb(key, payload)
 
@@ -200,6 +204,7 @@ class MemoryBus(Bus):
 
         with self.hub.lock:
             self.hub.subs.append((pattern, on_sample, self, remote))
+            self.hub.routes.clear()
 
     def token(self, key: str) -> None:
         with self.hub.lock:
