@@ -34,6 +34,8 @@ bench: install
 	$(BIN)/python benchmarks/runtime.py
 	$(BIN)/python benchmarks/scale.py
 	$(BIN)/python benchmarks/formation.py
+	$(BIN)/python benchmarks/secure.py --repeat 3
+	$(BIN)/python benchmarks/imazu.py --out $$(mktemp -d)
 
 lint: install
 	$(BIN)/ruff check fleet vessel_agent world_sim tests benchmarks
