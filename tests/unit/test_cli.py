@@ -82,3 +82,22 @@ def test_progress_without_a_terminal_prints_each_10_percent_once():
     assert len(lines) == 11, lines  # 0 %, 10 %, ..., 100 %
     assert len(set(lines)) == len(lines)
     assert "\r" not in stream.getvalue()
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+@pytest.mark.parametrize(
+    "item, key",
+    [
+        ("environment.current_speed=-1", "environment.current_speed"),
+        ("environment.current_tau=0", "environment.current_tau"),
+        ("environment.gusts=3", "environment.gusts"),
+        ("controller.weights.colregs=-2", "controller.weights.colregs"),
+    ],
+)
+def test_a_bad_environment_or_colregs_override_exits_2_with_one_line(tmp_path, command, item, key):
+    extra = ["--bus", "memory", "--out", str(tmp_path / "out")] if command == "run" else []
+    args = [str(BIN / "fleet"), command, str(ROOT / "scenarios" / "paper-test-1.toml"), "--set", item, *extra]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and key in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+    assert not (tmp_path / "out").exists()
