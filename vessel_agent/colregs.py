@@ -12,11 +12,11 @@ rising linearly to 1 as the CPA distance falls below `cpa_distance` and its time
 `risk * violation`, the violation in [0, 1], its end course and speed against the
 remembered ones:
 
-- **head-on** (rule 14: both turn to starboard, pass port to port): 0.4 for a course change
-  to port (in full at `turn_scale`), 0.3 for less than `alter` to starboard, 0.3 for passing
+- **head-on** (rule 14: both turn to starboard, pass port to port): 0.3 for a course change
+  to port (in full at `turn_scale`), 0.5 for less than `alter` to starboard, 0.2 for passing
   the target on own's starboard side;
-- **give-way** (rules 15-16: early and substantial action, do not cross ahead): 0.4 for a
-  turn to port, 0.3 for less than `alter` to starboard (a slow-down by `slow` makes up
+- **give-way** (rules 15-16: early and substantial action, do not cross ahead): 0.3 for a
+  turn to port, 0.4 for less than `alter` to starboard (a slow-down by `slow` makes up
   half of it), 0.3 for crossing ahead of the target's bow, 0.2 for speeding up by `slow`;
 - **stand-on** and **overtaken** (rule 17 (a)): a course change pays in full at `alter`,
   a speed change half at `slow`, while the target is farther than `act_range` and the CPA
@@ -185,7 +185,7 @@ def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_
     if e.kind == colregs.HEAD_ON:
         # the target's side of own's bow at the passage: + is port (counter-clockwise)
         side = np.cos(heading) * at[:, 1] - np.sin(heading) * at[:, 0]
-        return 0.4 * port + 0.3 * (1.0 - starboard) + 0.3 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
+        return 0.3 * port + 0.5 * (1.0 - starboard) + 0.2 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
     if e.kind == colregs.GIVE_WAY:
         bow = target[3:5] / max(float(np.hypot(target[3], target[4])), 1e-9)
         ahead = -(at @ bow)  # own minus target, along the target's course: + is ahead of its bow
@@ -193,7 +193,7 @@ def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_
         # seldom clear early, and a turn is the more readily apparent action (rule 8 (b))
         action = np.maximum(starboard, 0.5 * np.minimum(np.maximum(-change / s.slow, 0.0), 1.0))
         faster = np.minimum(np.maximum(change / s.slow, 0.0), 1.0)
-        return np.minimum(1.0, 0.4 * port + 0.3 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
+        return np.minimum(1.0, 0.3 * port + 0.4 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
     return np.zeros(len(turn))
 
 

@@ -79,7 +79,7 @@ class Colregs:
     way), then acts, never to port.
     """
 
-    cpa_distance: float = 150.0  # m
+    cpa_distance: float = 200.0  # m
     cpa_time: float = 120.0  # s
     act_range: float = 140.0  # m, centre distance
     act_time: float = 6.0  # s

@@ -94,3 +94,30 @@ def test_a_decision_with_the_term_on_turns_to_starboard_head_on():
 
 def test_the_term_is_off_by_default():
     assert Weights().colregs == 0.0
+
+
+def test_a_target_keeps_the_situation_and_own_course_of_its_first_detection():
+    target = mover(300.0, -300.0, 90.0, 8.0)  # give-way: on the starboard bow, crossing
+    first = colregs.remember((), target[None, :], own(), 10.0)
+    assert first[0].kind == rules.GIVE_WAY and first[0].course == pytest.approx(0.0)
+    # 5 s later own has turned 60 deg to starboard and the target has moved on: the same ship
+    turned = own()
+    turned[2] = math.radians(-60.0)
+    later = target.copy()
+    later[1] += 5.0 * 8.0
+    again = colregs.remember(first, later[None, :], turned, 15.0)
+    assert again[0].kind == rules.GIVE_WAY and again[0].course == pytest.approx(0.0) and again[0].t == 15.0
+    assert colregs.kind_of(turned, later) == rules.STAND_ON  # classified afresh: on the port bow now
+    # a ship somewhere else is a new one, classified now
+    other = colregs.remember(first, mover(-300.0, 900.0, -60.0, 8.0)[None, :], turned, 15.0)
+    assert other[0].course == pytest.approx(math.radians(-60.0))
+
+
+def test_against_the_remembered_course_a_give_way_vessel_that_has_turned_enough_pays_nothing_more():
+    target = mover(300.0, -300.0, 90.0, 8.0)
+    known = colregs.remember((), target[None, :], own(), 0.0)
+    turned = own()
+    turned[2] = math.radians(-35.0)  # already 35 deg to starboard of its course at detection
+    traj, times = batch(turned, deltas=(AHEAD, PORT))
+    hold, back = colregs.score(traj, times, target[None, :], 3.5, S, known)
+    assert hold > back  # turning back to port, towards the old course, pays
