@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.core import colregs
+from fleet.core import colregs, kernels
 from fleet.core.model import PSI, U, V, X, Y
 from fleet.core.params import Colregs
 
@@ -119,29 +119,42 @@ def risks(state: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs)
     return np.where((t_cpa > 0.0) & moving, risk, 0.0), t_cpa
 
 
+def _closest_numpy(xs: np.ndarray, ys: np.ndarray, psi: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The closest approach along the rollouts in numpy: the reference for
+    `fleet.core.kernels.closest_passage` (same arguments and results)."""
+    tx = targets[:, None, 0] + times[None, :] * targets[:, None, 3]  # (M, S+1)
+    ty = targets[:, None, 1] + times[None, :] * targets[:, None, 4]
+    dx = tx[:, None, :] - xs[None, :, :]  # (M, K, S+1)
+    dy = ty[:, None, :] - ys[None, :, :]
+    d2 = dx * dx + dy * dy
+    m_count, k_count, s_total = d2.shape
+    nearest = d2.argmin(axis=2).ravel()  # (M K,)
+    flat = nearest + s_total * np.arange(m_count * k_count)  # into the (M, K, S+1) arrays, raveled
+    at = np.stack([dx.ravel()[flat], dy.ravel()[flat]], axis=1).reshape(m_count, k_count, 2)
+    own = nearest + s_total * np.tile(np.arange(k_count), m_count)  # into (K, S+1), raveled
+    heading = np.ascontiguousarray(psi).ravel()[own].reshape(m_count, k_count)
+    return at, heading, np.sqrt(d2.ravel()[flat]).reshape(m_count, k_count)
+
+
 def passages(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each candidate passes each target: at its closest approach, target minus own
     position (M, K, 2) m, own's heading there (M, K) rad, and the centre distance (M, K) m.
 
     rollouts: (K, S+1, 9); times: (S+1,) s; targets: (M, 5) at constant velocity.
     """
-    xs, ys = rollouts[:, :, X], rollouts[:, :, Y]  # (K, S+1)
-    tx = targets[:, None, 0] + times[None, :] * targets[:, None, 3]  # (M, S+1)
-    ty = targets[:, None, 1] + times[None, :] * targets[:, None, 4]
-    dx = tx[:, None, :] - xs[None, :, :]  # (M, K, S+1)
-    dy = ty[:, None, :] - ys[None, :, :]
-    d2 = dx * dx + dy * dy
-    nearest = d2.argmin(axis=2)  # (M, K)
-    m_idx, k_idx = np.indices(nearest.shape)
-    at = np.stack([dx[m_idx, k_idx, nearest], dy[m_idx, k_idx, nearest]], axis=2)
-    heading = rollouts[k_idx, nearest, PSI]
-    closest = np.sqrt(d2[m_idx, k_idx, nearest])
+    xs, ys, psi = (np.ascontiguousarray(rollouts[:, :, i]) for i in (X, Y, PSI))
+    scan = kernels.closest_passage if kernels.AVAILABLE else _closest_numpy
+    at, heading, closest = scan(xs, ys, psi, np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(targets, dtype=float))
     # past the rollout's end, at the end's velocity over ground
     end = rollouts[:, -1]
     course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
     speed = np.hypot(end[:, U], end[:, V])
     own_vel = np.stack([speed * np.cos(course), speed * np.sin(course)], axis=1)  # (K, 2)
-    rel_end = np.stack([dx[:, :, -1], dy[:, :, -1]], axis=2)  # (M, K, 2)
+    end_time = float(times[-1])
+    rel_end = np.stack(
+        [targets[:, None, 0] + end_time * targets[:, None, 3] - xs[None, :, -1], targets[:, None, 1] + end_time * targets[:, None, 4] - ys[None, :, -1]],
+        axis=2,
+    )  # (M, K, 2)
     rel_vel = targets[:, None, 3:5] - own_vel[None, :, :]
     t_x, d_x = colregs.cpa(rel_end, rel_vel)
     later = (t_x > 0.0) & (d_x < closest)

@@ -1,8 +1,9 @@
-"""Compiled versions of the two hot loops of a CAS decision: the rollout and the safety
-distances. This is the only module that imports numba.
+"""Compiled versions of the hot loops of a CAS decision: the rollout, the safety distances
+and (with the COLREGs term on) each candidate's closest approach to each target ship. This
+is the only module that imports numba.
 
-The numpy code (`fleet.core.model._rollout_numpy`, `vessel_agent.cost._min_edge_numpy`) stays
-the reference: these kernels repeat its arithmetic operation for operation (no fastmath, so
+The numpy code (`fleet.core.model._rollout_numpy`, `vessel_agent.cost._min_edge_numpy`,
+`vessel_agent.colregs._closest_numpy`) stays the reference: these kernels repeat its arithmetic operation for operation (no fastmath, so
 no fused multiply-adds or reordering) and agree with it bit for bit on this machine; the
 property tests hold them to 1e-9. Measured on one core, 99 candidates, 15 s at 0.5 s steps:
 the rollout takes 0.16 ms against 1.4 ms in numpy, the distances 0.04 ms against 0.35 ms.
@@ -271,3 +272,40 @@ def min_edge(traj: np.ndarray, tracks: np.ndarray, radii: np.ndarray) -> np.ndar
         if nan[k]:
             out[k] = np.nan
     return out
+
+
+@_jit
+def closest_passage(
+    xs: np.ndarray, ys: np.ndarray, psi: np.ndarray, times: np.ndarray, targets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each candidate's closest approach to each target along its rollout: the COLREGs term's
+    scan (`vessel_agent.colregs._closest_numpy` is the reference, bit for bit).
+
+    xs, ys, psi: (K, S+1) the rollouts' x, y (m) and heading (rad); times: (S+1,) s;
+    targets: (M, 5) x, y, radius, vx, vy at constant velocity -> target minus own position
+    at the closest approach (M, K, 2) m, own's heading there (M, K) rad, and the centre
+    distance (M, K) m. The first of equal distances wins, as numpy's argmin.
+    """
+    k_count, s_total = xs.shape
+    m_count = targets.shape[0]
+    at = np.empty((m_count, k_count, 2))
+    heading = np.empty((m_count, k_count))
+    closest = np.empty((m_count, k_count))
+    for m in range(m_count):
+        x0, y0, vx, vy = targets[m, 0], targets[m, 1], targets[m, 3], targets[m, 4]
+        for k in range(k_count):
+            best = np.inf
+            index = 0
+            bx = 0.0
+            by = 0.0
+            for s in range(s_total):
+                dx = (x0 + times[s] * vx) - xs[k, s]
+                dy = (y0 + times[s] * vy) - ys[k, s]
+                d2 = dx * dx + dy * dy
+                if d2 < best:
+                    best, index, bx, by = d2, s, dx, dy
+            at[m, k, 0] = bx
+            at[m, k, 1] = by
+            heading[m, k] = psi[k, index]
+            closest[m, k] = math.sqrt(best)
+    return at, heading, closest

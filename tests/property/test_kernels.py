@@ -166,3 +166,25 @@ def test_permuting_candidates_permutes_scores(x0: np.ndarray, cmds: np.ndarray, 
     permuted = scores(cmds[perm], model.rollout(x0, cmds[perm], P, 15.0, 0.5))
     # Eq. 10's sums add the kept candidates in another order: equal to rounding.
     np.testing.assert_allclose(permuted, direct[perm], rtol=1e-12, atol=1e-15)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 12),
+    st.integers(1, 4),
+    st.integers(2, 31),
+    st.integers(0, 2**32 - 1),
+)
+def test_numba_closest_passage_equals_numpy(k_count: int, m_count: int, s_total: int, seed: int) -> None:
+    """The COLREGs term's scan: the kernel and `vessel_agent.colregs._closest_numpy` bit for bit."""
+    from vessel_agent import colregs
+
+    require_numba()
+    rng = np.random.default_rng(seed)
+    xs = rng.uniform(-500.0, 500.0, (k_count, s_total))
+    ys = rng.uniform(-500.0, 500.0, (k_count, s_total))
+    psi = rng.uniform(-4.0, 4.0, (k_count, s_total))
+    times = np.linspace(0.0, 15.0, s_total)
+    targets = np.column_stack([rng.uniform(-600.0, 600.0, (m_count, 2)), np.full(m_count, 20.0), rng.uniform(-10.0, 10.0, (m_count, 2))])
+    for got, want in zip(kernels.closest_passage(xs, ys, psi, times, targets), colregs._closest_numpy(xs, ys, psi, times, targets), strict=True):
+        assert got.shape == want.shape and got.tobytes() == want.tobytes()
