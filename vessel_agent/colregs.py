@@ -12,11 +12,11 @@ rising linearly to 1 as the CPA distance falls below `cpa_distance` and its time
 `risk * violation`, the violation in [0, 1], its end course and speed against the
 remembered ones:
 
-- **head-on** (rule 14: both turn to starboard, pass port to port): 0.4 for a course change
-  to port (in full at `turn_scale`), 0.3 for less than `alter` to starboard, 0.3 for passing
+- **head-on** (rule 14: both turn to starboard, pass port to port): 0.3 for a course change
+  to port (in full at `turn_scale`), 0.5 for less than `alter` to starboard, 0.2 for passing
   the target on own's starboard side;
-- **give-way** (rules 15-16: early and substantial action, do not cross ahead): 0.4 for a
-  turn to port, 0.3 for less than `alter` to starboard (a slow-down by `slow` makes up
+- **give-way** (rules 15-16: early and substantial action, do not cross ahead): 0.3 for a
+  turn to port, 0.4 for less than `alter` to starboard (a slow-down by `slow` makes up
   half of it), 0.3 for crossing ahead of the target's bow, 0.2 for speeding up by `slow`;
 - **stand-on** and **overtaken** (rule 17 (a)): a course change pays in full at `alter`,
   a speed change half at `slow`, while the target is farther than `act_range` and the CPA
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fleet.core import colregs
+from fleet.core import colregs, kernels
 from fleet.core.model import PSI, U, V, X, Y
 from fleet.core.params import Colregs
 
@@ -119,29 +119,42 @@ def risks(state: np.ndarray, targets: np.ndarray, own_radius: float, s: Colregs)
     return np.where((t_cpa > 0.0) & moving, risk, 0.0), t_cpa
 
 
+def _closest_numpy(xs: np.ndarray, ys: np.ndarray, psi: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The closest approach along the rollouts in numpy: the reference for
+    `fleet.core.kernels.closest_passage` (same arguments and results)."""
+    tx = targets[:, None, 0] + times[None, :] * targets[:, None, 3]  # (M, S+1)
+    ty = targets[:, None, 1] + times[None, :] * targets[:, None, 4]
+    dx = tx[:, None, :] - xs[None, :, :]  # (M, K, S+1)
+    dy = ty[:, None, :] - ys[None, :, :]
+    d2 = dx * dx + dy * dy
+    m_count, k_count, s_total = d2.shape
+    nearest = d2.argmin(axis=2).ravel()  # (M K,)
+    flat = nearest + s_total * np.arange(m_count * k_count)  # into the (M, K, S+1) arrays, raveled
+    at = np.stack([dx.ravel()[flat], dy.ravel()[flat]], axis=1).reshape(m_count, k_count, 2)
+    own = nearest + s_total * np.tile(np.arange(k_count), m_count)  # into (K, S+1), raveled
+    heading = np.ascontiguousarray(psi).ravel()[own].reshape(m_count, k_count)
+    return at, heading, np.sqrt(d2.ravel()[flat]).reshape(m_count, k_count)
+
+
 def passages(rollouts: np.ndarray, times: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where each candidate passes each target: at its closest approach, target minus own
     position (M, K, 2) m, own's heading there (M, K) rad, and the centre distance (M, K) m.
 
     rollouts: (K, S+1, 9); times: (S+1,) s; targets: (M, 5) at constant velocity.
     """
-    xs, ys = rollouts[:, :, X], rollouts[:, :, Y]  # (K, S+1)
-    tx = targets[:, None, 0] + times[None, :] * targets[:, None, 3]  # (M, S+1)
-    ty = targets[:, None, 1] + times[None, :] * targets[:, None, 4]
-    dx = tx[:, None, :] - xs[None, :, :]  # (M, K, S+1)
-    dy = ty[:, None, :] - ys[None, :, :]
-    d2 = dx * dx + dy * dy
-    nearest = d2.argmin(axis=2)  # (M, K)
-    m_idx, k_idx = np.indices(nearest.shape)
-    at = np.stack([dx[m_idx, k_idx, nearest], dy[m_idx, k_idx, nearest]], axis=2)
-    heading = rollouts[k_idx, nearest, PSI]
-    closest = np.sqrt(d2[m_idx, k_idx, nearest])
+    xs, ys, psi = (np.ascontiguousarray(rollouts[:, :, i]) for i in (X, Y, PSI))
+    scan = kernels.closest_passage if kernels.AVAILABLE else _closest_numpy
+    at, heading, closest = scan(xs, ys, psi, np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(targets, dtype=float))
     # past the rollout's end, at the end's velocity over ground
     end = rollouts[:, -1]
     course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
     speed = np.hypot(end[:, U], end[:, V])
     own_vel = np.stack([speed * np.cos(course), speed * np.sin(course)], axis=1)  # (K, 2)
-    rel_end = np.stack([dx[:, :, -1], dy[:, :, -1]], axis=2)  # (M, K, 2)
+    end_time = float(times[-1])
+    rel_end = np.stack(
+        [targets[:, None, 0] + end_time * targets[:, None, 3] - xs[None, :, -1], targets[:, None, 1] + end_time * targets[:, None, 4] - ys[None, :, -1]],
+        axis=2,
+    )  # (M, K, 2)
     rel_vel = targets[:, None, 3:5] - own_vel[None, :, :]
     t_x, d_x = colregs.cpa(rel_end, rel_vel)
     later = (t_x > 0.0) & (d_x < closest)
@@ -185,7 +198,7 @@ def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_
     if e.kind == colregs.HEAD_ON:
         # the target's side of own's bow at the passage: + is port (counter-clockwise)
         side = np.cos(heading) * at[:, 1] - np.sin(heading) * at[:, 0]
-        return 0.4 * port + 0.3 * (1.0 - starboard) + 0.3 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
+        return 0.3 * port + 0.5 * (1.0 - starboard) + 0.2 * 0.5 * (1.0 - np.tanh(side / SIDE_SCALE))
     if e.kind == colregs.GIVE_WAY:
         bow = target[3:5] / max(float(np.hypot(target[3], target[4])), 1e-9)
         ahead = -(at @ bow)  # own minus target, along the target's course: + is ahead of its bow
@@ -193,7 +206,7 @@ def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_
         # seldom clear early, and a turn is the more readily apparent action (rule 8 (b))
         action = np.maximum(starboard, 0.5 * np.minimum(np.maximum(-change / s.slow, 0.0), 1.0))
         faster = np.minimum(np.maximum(change / s.slow, 0.0), 1.0)
-        return np.minimum(1.0, 0.4 * port + 0.3 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
+        return np.minimum(1.0, 0.3 * port + 0.4 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
     return np.zeros(len(turn))
 
 
