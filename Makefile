@@ -35,7 +35,7 @@ bench: install
 	$(BIN)/python benchmarks/scale.py
 	$(BIN)/python benchmarks/formation.py
 	$(BIN)/python benchmarks/secure.py --repeat 3
-	$(BIN)/python benchmarks/imazu.py --out $$(mktemp -d)
+	$(BIN)/python benchmarks/imazu.py --weight 12 --out $$(mktemp -d)
 
 lint: install
 	$(BIN)/ruff check fleet vessel_agent world_sim tests benchmarks
