@@ -18,6 +18,9 @@ OPEN_WATER_GOAL_GAP = 150.0  # m the leader must still be from its goal
 IN_FORMATION = 10.0  # m: a follower within this E of its slot is in formation (issue 10)
 LOOP = 360.0  # deg one way that make a loop
 LOOP_SLACK = 45.0  # deg a turn may go back and still be the same one-way turn
+STUCK_SPEED = 1.0  # m/s: slower than this (a tenth of cruising speed) ...
+STUCK_HOLD = 20.0  # s: ... for this long, short of its end area, is a vessel stuck
+STUCK_START = 30.0  # s: the start from rest is not stuck
 
 
 def spread(values: np.ndarray, digits: int = 4) -> dict[str, float] | None:
@@ -96,6 +99,25 @@ def turns(psi_deg: np.ndarray, slack: float = LOOP_SLACK) -> list[tuple[int, int
     return out
 
 
+def stuck(times: np.ndarray, speed: np.ndarray, reached_at: float | None) -> list[dict[str, float]]:
+    """Every stretch a vessel spent wedged: at least STUCK_HOLD s below STUCK_SPEED m/s after
+    STUCK_START s and before it reached its end area. times, speed: (T,) s, m/s -> a list of
+    {"from": s, "to": s} (the last tick of a stretch still running at the end is its "to")."""
+    end = math.inf if reached_at is None else reached_at
+    slow = (speed < STUCK_SPEED) & (times >= STUCK_START) & (times < end)
+    out = []
+    first = None
+    for n, is_slow in enumerate(slow):
+        if is_slow and first is None:
+            first = n
+        if first is not None and (not is_slow or n == len(slow) - 1):
+            last = n if is_slow else n - 1
+            if times[last] - times[first] >= STUCK_HOLD:
+                out.append({"from": float(times[first]), "to": float(times[last])})
+            first = None
+    return out
+
+
 def last_arrival(vessels: dict[str, dict]) -> float | None:
     """The run's last vessel's time_to_goal, s; None when some vessel never arrived (or none ran)."""
     times = [v.get("time_to_goal") for v in vessels.values()]
@@ -106,7 +128,7 @@ def last_arrival(vessels: dict[str, dict]) -> float | None:
 
 def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[float, str, float]], truth: dict) -> dict[str, dict]:
     """Per-vessel indices: Table 2's max/min/mean of V, n, delta, T, D, plus E, E_open,
-    in_formation and loops (docs/spec.md, "Metrics")."""
+    in_formation, loops and stuck (docs/spec.md, "Metrics")."""
     cols = {name: i for i, name in enumerate(COLUMNS)}
     ids = [v.id for v in scenario.vessels]
     times = np.array(sorted({r[0] for r in rows}))
@@ -147,5 +169,6 @@ def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[flo
             "E_open": e_open_stats,
             "in_formation": in_formation(e_open) if v.role == "follower" else None,
             "loops": loops(s[:, 8]),
+            "stuck": stuck(s[:, 0], s[:, 3], tr.reached_at),
         }
     return out

@@ -359,3 +359,35 @@ def series_figures(run: Run, figures: Path, summary: str) -> list[Path]:
     fig.savefig(out[0])
     plt.close(fig)
     return out
+
+
+def formation_figure(run: Run, path: Path) -> Path | None:
+    """The formation measures of metrics.json (issue 10) as bars: each follower's share of
+    open-water ticks within 10 m of its slot, labelled with its E_open, loops and stuck
+    stretches; the leader's loops and stuck stretches in the title. None without metrics."""
+    vessels = (run.metrics or {}).get("vessels", {})
+    followers = [(vid, v) for vid, v in vessels.items() if v.get("role") == "follower"]
+    if not followers:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(followers) + 2.0), 3.6))
+    shares = [v.get("in_formation") if v.get("in_formation") is not None else 0.0 for _, v in followers]
+    bars = ax.bar(range(len(followers)), shares, color=_rgb((70, 110, 200)))
+    for bar, (_, v) in zip(bars, followers, strict=True):
+        eo = v.get("E_open")
+        label = (f"E {eo['mean']:.1f} m" if eo else "no open water") + f"\nloops {v.get('loops', 0)}\nstuck {len(v.get('stuck', []))}"
+        ax.text(bar.get_x() + bar.get_width() / 2.0, min(bar.get_height(), 0.78) + 0.02, label, ha="center", va="bottom", fontsize=8)
+    ax.axhline(0.9, color="grey", linestyle="--", linewidth=1.0)
+    ax.set_xticks(range(len(followers)), [vid for vid, _ in followers], rotation=45 if len(followers) > 6 else 0)
+    ax.set_ylim(0.0, 1.15)
+    ax.set_ylabel("in formation (share)")
+    leaders = [(vid, v) for vid, v in vessels.items() if v.get("role") == "leader"]
+    title = "open-water ticks with E <= 10 m (dashed: 0.9)"
+    if leaders:
+        vid, v = leaders[0]
+        title += f"\n{vid}: loops {v.get('loops', 0)}, stuck {len(v.get('stuck', []))}"
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

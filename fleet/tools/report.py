@@ -27,7 +27,7 @@ from fleet.core import metrics
 from fleet.core.params import Scenario
 from fleet.tools.encounter_figure import section as encounter_section
 from fleet.tools.figures import PANELS as PANELS  # re-exported: the number of motion snapshots
-from fleet.tools.figures import motion_figure, series_figures, snapshot_times
+from fleet.tools.figures import formation_figure, motion_figure, series_figures, snapshot_times
 from world_sim import obstacles as obstacle_field
 
 log = logging.getLogger(__name__)
@@ -205,6 +205,29 @@ def outcome(run: Run) -> list[str]:
     return lines
 
 
+def formation(run: Run, figures: Path) -> list[str]:
+    """The formation measures (metrics.json: in_formation, loops, stuck) as a section, with
+    figures/formation.png; nothing without metrics or followers."""
+    vessels = (run.metrics or {}).get("vessels", {})
+    path = formation_figure(run, figures / "formation.png")
+    if path is None:
+        return []
+    lines = ["## Formation", "", "| vessel | E_open mean (m) | in formation | loops | stuck (s from-to) |", "|---|---:|---:|---:|---|"]
+    for vid, v in vessels.items():
+        eo, share = v.get("E_open"), v.get("in_formation")
+        spans = ", ".join(f"{s['from']:.0f}-{s['to']:.0f}" for s in v.get("stuck", [])) or "-"
+        lines.append(f"| **{vid}** | {_fmt(eo['mean'] if eo else None, 1)} | {_fmt(share, 2)} | {v.get('loops', 0)} | {spans} |")
+    lines += [
+        "",
+        "In formation: the share of open-water ticks with E <= 10 m; loops: full one-way circles of the heading; "
+        "stuck: stretches of 20 s or more below 1 m/s short of the end area (docs/spec.md, \"Metrics\").",
+        "",
+        f"![Formation measures](figures/{path.name})",
+        "",
+    ]
+    return lines
+
+
 def events(run: Run) -> list[str]:
     """The run's events as a Markdown table."""
     evs = (run.metrics or {}).get("events", [])
@@ -276,6 +299,7 @@ def report(run_dir: Path) -> Path:
         "",
         *table2(run),
         "",
+        *formation(run, figures),
         "## Events",
         "",
         *events(run),

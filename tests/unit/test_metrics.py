@@ -81,3 +81,17 @@ def test_open_water_leaves_out_a_stretched_formation_change():
     assert not changing[195]  # the first exchange is over; the second starts at 200 s
     paper = scenario_io.load(test_two, ['controller.formation="paper"'])
     assert metrics.changing(paper, times)[140] and not metrics.changing(paper, times)[141]
+
+
+def test_stuck_is_twenty_seconds_below_a_metre_a_second_short_of_the_end_area():
+    times = np.arange(0.0, 200.0, 1.0)
+    speed = np.full(200, 8.0)
+    speed[:10] = 0.0  # the start from rest: not stuck
+    speed[50:75] = 0.8  # 25 s wedged: one stretch, 50-74 s
+    speed[100:110] = 0.1  # 10 s slow: too short
+    speed[120:145] = 1.2  # crawling, but over 1 m/s: not stuck
+    speed[150:] = 0.0  # stopped at 150 s, never arrives: stuck to the end
+    assert metrics.stuck(times, speed, None) == [{"from": 50.0, "to": 74.0}, {"from": 150.0, "to": 199.0}]
+    # arrived at 150 s: stopping in the end area is no stuck
+    assert metrics.stuck(times, speed, 150.0) == [{"from": 50.0, "to": 74.0}]
+    assert metrics.stuck(times, np.full(200, 8.0), None) == []

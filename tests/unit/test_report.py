@@ -17,7 +17,7 @@ pytest.importorskip("matplotlib")
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PNG = b"\x89PNG\r\n\x1a\n"
-FIGURES = ("motion", "evaluation", "V", "psi", "n", "delta", "T", "D", "E", "encounters")
+FIGURES = ("motion", "evaluation", "V", "psi", "n", "delta", "T", "D", "E", "encounters", "formation")
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,33 @@ def test_report_lists_every_encounter_of_the_metrics(finished: Path, reported: t
     assert len(rows) == len(metrics["encounters"])
     for row, r in zip(rows, metrics["encounters"], strict=True):
         assert row.startswith(f"| `{r['own']}` | `{r['other']}` | ") and f"| {r['rank']} |" in row
+
+
+def test_report_tabulates_the_formation_measures_of_the_metrics(finished: Path, reported: tuple[Path, str]) -> None:
+    _, text = reported
+    metrics = json.loads((finished / "metrics.json").read_text())
+    assert "## Formation" in text
+    for vid, v in metrics["vessels"].items():
+        row = next(line for line in text.splitlines() if line.startswith(f"| **{vid}** | "))
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[3] == str(v["loops"])
+        spans = ", ".join(f"{s['from']:.0f}-{s['to']:.0f}" for s in v["stuck"]) or "-"
+        assert cells[4] == spans
+        if v["in_formation"] is not None:
+            assert float(cells[2]) == pytest.approx(v["in_formation"], abs=0.006)
+
+
+def test_a_stretch_below_a_metre_a_second_is_reported_stuck(tmp_path: Path) -> None:
+    # Test one's field with seed 4 and no route: the followers wedged behind the leader
+    sc = scenario_io.load(SCENARIOS / "paper-test-1.toml", ["run.seed=4", "controller.route=false", "run.duration=280"])
+    run_memory(sc, tmp_path)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    stuck = {vid: v["stuck"] for vid, v in metrics["vessels"].items() if v["stuck"]}
+    assert stuck, "the wedged followers of this field are not reported"
+    text = report(tmp_path).read_text()
+    for vid, spans in stuck.items():
+        row = next(line for line in text.splitlines() if line.startswith(f"| **{vid}** | "))
+        assert row.endswith(" | " + ", ".join(f"{s['from']:.0f}-{s['to']:.0f}" for s in spans) + " |")
 
 
 def test_without_a_recording_the_caption_says_there_are_no_plans(reported: tuple[Path, str]) -> None:
