@@ -64,7 +64,11 @@ log = logging.getLogger(__name__)
 
 MODES = ("peer", "client", "router")
 _LOCKSTEP_SUFFIXES = ("/state", "/command", "/clock")
-DIRECT_CALLBACKS = True  # subscribers' callbacks on Zenoh's own thread (see `ZenohBus.subscribe`)
+# True: subscribers' callbacks on Zenoh's own receiving thread (see `ZenohBus.subscribe`).
+# Off: with it on, a full CI run's process-fault tests over Zenoh (pause, restart) failed
+# once: the launcher played the fault too late for the simulator's 15 s wait, as if its
+# view of the clock had stalled; with a Python thread per subscriber (as before) they pass.
+DIRECT_CALLBACKS = False
 
 
 def free_port() -> int:
@@ -319,9 +323,9 @@ class ZenohBus(Bus):
             self._entities.append(make())
 
     def subscribe(self, pattern: str, expect: type | None, handler: Handler, remote: bool = False) -> None:
-        """Deliver on Zenoh's receiving thread itself (`zenoh.handlers.Callback` with
-        ``indirect=False``): no Python thread per subscriber, no hand-off between threads per
-        sample. remote: only samples from other sessions (Locality.REMOTE)."""
+        """Deliver on a Python thread of the subscriber's own, or with `DIRECT_CALLBACKS` on
+        Zenoh's receiving thread itself (`zenoh.handlers.Callback` with ``indirect=False``).
+        remote: only samples from other sessions (Locality.REMOTE)."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             try:
