@@ -18,7 +18,7 @@ import subprocess
 import sys
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sized
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -165,13 +165,17 @@ class Supervisor:
                 bus.subscribe(keys.clock, messages.Tick, ticks.append)
                 bus.subscribe(keys.events, messages.Event, lambda m: faults.append(m) if m.kind == "fault" else None)
                 bus.watch(keys.alive_all, lambda key, up: (alive.add if up else alive.discard)(key))
-                self.wait_up(alive, dict(holders), startup_timeout)
+                self.wait_up(alive, dict(holders), startup_timeout, ticks)
                 while self.sim.proc is not None and self.sim.proc.poll() is None:
                     while ticks:
                         tick = ticks.popleft()
                         self.plan.hear_tick(tick.sender, tick.t)
                     while faults:
                         event = faults[0]
+                        # the simulator announces a fault at its own time, sealed with the run's
+                        # key like its ticks: its clock has reached t, whatever order this
+                        # session's subscriber threads delivered the two in
+                        self.plan.hear_tick(event.sender, event.t)
                         if not self.plan.due(event.t) and time.monotonic() < held.setdefault(id(event), time.monotonic()) + FAULT_HOLD:
                             break  # this session may hear the clock late: wait for it to reach the announcement
                         faults.popleft()
@@ -187,9 +191,12 @@ class Supervisor:
                 self.terminate()  # the nodes stop while this session closes, not after
                 raise
 
-    def wait_up(self, alive: set[str], holders: dict[str, Child], timeout: float) -> None:
-        """Return once every key of `holders` is in `alive` (filled by a liveliness watcher)."""
-        while not holders.keys() <= alive:
+    def wait_up(self, alive: set[str], holders: dict[str, Child], timeout: float, ticks: Sized = ()) -> None:
+        """Return once every key of `holders` is in `alive` (filled by a liveliness watcher),
+        or once the clock has been heard (`ticks`): the simulator starts it only when it has
+        seen every node up, and this session's view of the tokens may lag behind (an agent
+        killed after the run began is then lost to the run, not a crash of the start)."""
+        while not holders.keys() <= alive and not len(ticks):
             for key, ch in list(holders.items()):
                 if ch.optional and ch.proc is not None and ch.proc.poll() is not None:
                     del holders[key]  # a viewer that could not start never holds up the run
