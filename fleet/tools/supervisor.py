@@ -31,7 +31,6 @@ if TYPE_CHECKING:
 STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
 POLL = 0.05  # s between two looks at the children while the run goes on
 STARTUP_POLL = 0.02  # s between two looks while waiting for the tokens
-FAULT_HOLD = 30.0  # s a fault announcement may wait for this session's view of the clock to catch up
 
 Progress = Callable[[float, float], None]
 
@@ -157,7 +156,6 @@ class Supervisor:
 
         ticks: deque[messages.Tick] = deque()
         faults: deque[messages.Event] = deque()
-        held: dict[int, float] = {}  # when each announcement was first looked at
         alive: set[str] = set()
         key = self.env.get("FLEET_RUN_KEY", "").encode() or None  # the run's key: hear the signed clock and events
         with zenoh_bus.ZenohBus("fleet", conf, key=key) as bus:  # type: ignore[arg-type]
@@ -171,14 +169,12 @@ class Supervisor:
                         tick = ticks.popleft()
                         self.plan.hear_tick(tick.sender, tick.t)
                     while faults:
-                        event = faults[0]
+                        event = faults.popleft()
                         # the simulator announces a fault at its own time, sealed with the run's
                         # key like its ticks: its clock has reached t, whatever order this
-                        # session's subscriber threads delivered the two in
+                        # session's subscriber threads delivered the two in (any other sender
+                        # moves no clock, and `admit` refuses it)
                         self.plan.hear_tick(event.sender, event.t)
-                        if not self.plan.due(event.t) and time.monotonic() < held.setdefault(id(event), time.monotonic()) + FAULT_HOLD:
-                            break  # this session may hear the clock late: wait for it to reach the announcement
-                        faults.popleft()
                         planned = self.plan.admit(event.sender, event.t, event.data)
                         if planned is not None:
                             self.play_fault(*planned)
