@@ -220,7 +220,7 @@ def slot_track(pilot: Pilot, snap: Snapshot, b: float, at: np.ndarray) -> np.nda
     for k, (pos, course) in enumerate(zip(*lead, strict=True)):
         before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t + at[k], c)
         a, z = (formation.sub_target(pos, course, 0.0, s, c.horizon, b, np.zeros(2), c.deform_spacing, pilot.line(s)) for s in (before, after))
-        out[k] = formation.transition(a, z, snap.t + at[k], t1, t2, formation.stagger(course, after, c))
+        out[k] = formation.transition(a, z, snap.t + at[k], t1, t2, *formation.stagger(course, after, c))
     return out
 
 
@@ -278,18 +278,18 @@ def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory:
         snap.t,
         t1,
         t2,
-        formation.stagger(est.course, after, c),
+        *formation.stagger(est.course, after, c),
     )
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
     if est.arrived:
         return desired, here, memory.pd, True
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
-    nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, ahead_stagger)
+    nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, *ahead_stagger)
     b = min(here, formation.hazard(float(geometry.clearance(nominal, circles)[0]), c.safety_range))
     error = formation.slot_error(own, desired, est.course)
     corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
-    target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, ahead_stagger)
+    target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, *ahead_stagger)
     if c.formation == "track":
         target = formation.ahead_of(target, own, est.ahead_course, formation.AIM_AHEAD)
     fixed = circles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else circles

@@ -184,6 +184,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "route_lookahead": number(POSITIVE),
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
+        "change_ahead": number(POSITIVE),
         "colregs": table("a table of COLREGs term settings"),
         "estimate_current": FLAG,
         "estimate_time": number(POSITIVE),

@@ -40,40 +40,74 @@ def slot_error(follower: np.ndarray, desired: np.ndarray, course: float) -> np.n
     return np.array([gap @ i, gap @ j])
 
 
-def transition(start: np.ndarray, end: np.ndarray, t: float, t1: float, t2: float, stagger: np.ndarray | None = None) -> np.ndarray:
-    """Move from one sub-target to another over [t1, t2] (eq. 21): linear, plus
-    `stagger` (2,) m times sin(pi f) so that two slots that exchange pass apart."""
+STAGGER_PEAK = 0.25  # share of a change's window at which an astern bulge is deepest (a forward one: 1 - this)
+
+
+def bulge_share(f: float, peak: float) -> float:
+    """How much of its bulge a changing slot has at share f of the window: 0 at both ends, 1
+    at `peak`, linear between. The slow side is the forward one, the expensive direction."""
+    return f / peak if f < peak else (1.0 - f) / (1.0 - peak)
+
+
+def transition(start: np.ndarray, end: np.ndarray, t: float, t1: float, t2: float, stagger: np.ndarray | None = None, peak: float = 0.5) -> np.ndarray:
+    """Move from one sub-target to another over [t1, t2] (eq. 21): linear, plus `stagger`
+    (2,) m times `bulge_share(f, peak)` so that two slots that exchange pass apart."""
     if t2 <= t1:
         return end if t >= t1 else start
     f = float(np.clip((t - t1) / (t2 - t1), 0.0, 1.0))
-    bulge = stagger * np.sin(np.pi * f) if stagger is not None else 0.0
+    bulge = stagger * bulge_share(f, peak) if stagger is not None else 0.0
     return start + (end - start) * f + bulge
+
+
+def stagger_offset(after: Slot, c: Controller) -> float:
+    """How far ahead (> 0) or astern (< 0) of its linear move a changing slot bulges at its
+    peak, m: ranks 1, 2, 3 ... at +1/2, -1/2, -3/2 ... times `change_stagger / h`, h the
+    bulge's share mid-change, so that slots of successive ranks pass `change_stagger` apart
+    mid-change instead of meeting there."""
+    return (1.5 - after.priority) * c.change_stagger / bulge_share(0.5, STAGGER_PEAK)
+
+
+def stagger_peak(offset: float) -> float:
+    """Where in the window the bulge peaks: early for an astern one (easing off is cheap),
+    late for a forward one, so that the forward leg, which only the follower's speed margin
+    over the leader pays for, is the long one."""
+    return STAGGER_PEAK if offset < 0.0 else 1.0 - STAGGER_PEAK
 
 
 def change_window(before: Slot, after: Slot, at: float, duration: float, c: Controller | None) -> float:
     """The end t2 of a slot change from `at` (eq. 21), s.
 
     The paper's t2 = at + duration (`c` None, or `formation = "paper"`). Otherwise stretched
-    to what the slot's move needs at `change_rate` m/s along and across the leader's track:
-    an exchange of the slots at +-55 deg, 120 m moves each follower 197 m sideways, and a
-    follower's sideways margin over a leader at 9.5 m/s is sqrt(11.1^2 - 9.5^2) = 5.7 m/s,
-    so the 20 s of Test two cannot be done (docs/paper-notes.md, "Feasible slot changes").
+    until the changing slot, bulge included, moves across and ahead no faster than
+    `change_rate` m/s relative to the leader, and ahead no faster than `change_ahead` m/s
+    (astern is not bounded: a follower eases off for it). An exchange of the slots at
+    +-55 deg, 120 m moves each follower 197 m sideways, and a follower flat out is only
+    1.6 m/s faster than a leader at 9.5 m/s, so the 20 s of Test two cannot be done
+    (docs/paper-notes.md, "Feasible slot changes"). The move is linear and the bulge
+    piecewise linear, so the slot's relative velocity takes two values, one per leg.
     """
     if c is None or c.formation == "paper":
         return at + duration
-    along = abs(before.distance * np.cos(before.angle) - after.distance * np.cos(after.angle))
-    across = abs(before.distance * np.sin(before.angle) - after.distance * np.sin(after.angle))
-    return at + max(duration, float(np.hypot(along, across)) / c.change_rate)
+    along = after.distance * np.cos(after.angle) - before.distance * np.cos(before.angle)  # m astern
+    across = after.distance * np.sin(after.angle) - before.distance * np.sin(before.angle)
+    offset = stagger_offset(after, c)
+    peak = stagger_peak(offset)
+    need = duration
+    for leg in (offset / peak, -offset / (1.0 - peak)):
+        forward = leg - along  # m ahead the slot moves relative to the leader over this leg's window share
+        ahead = max(forward, 0.0)  # astern is not bounded: a follower eases off for it
+        need = max(need, float(np.hypot(ahead, across)) / c.change_rate, ahead / c.change_ahead)
+    return at + need
 
 
-def stagger(course: float, after: Slot, c: Controller | None) -> np.ndarray | None:
-    """How far astern the moving slot bulges mid-change (2,) m: `change_stagger` per priority
-    rank past the first, so that slots that exchange pass at different distances astern
-    instead of meeting in the middle. None for the paper's eq. 21."""
+def stagger(course: float, after: Slot, c: Controller | None) -> tuple[np.ndarray | None, float]:
+    """The moving slot's bulge at its peak (2,) m, and where in the window that is
+    (`stagger_offset`, `stagger_peak`). (None, 0.5) for the paper's eq. 21."""
     if c is None or c.formation == "paper":
-        return None
+        return None, 0.5
     i, _ = frame(course)
-    return -i * c.change_stagger * (after.priority - 1)
+    offset = stagger_offset(after, c)
+    return i * offset, stagger_peak(offset)
 
 
 def active_slots(vessel_id: str, base: Slot, tasks: tuple[Task, ...], t: float, c: Controller | None = None) -> tuple[Slot, Slot, float, float]:
@@ -107,7 +141,7 @@ def desired_position(
     for the paper's eq. 21."""
     before, after, t1, t2 = active_slots(vessel_id, base, tasks, t, c)
     start, end = slot_position(leader, course, before), slot_position(leader, course, after)
-    return transition(start, end, t, t1, t2, stagger(course, after, c))
+    return transition(start, end, t, t1, t2, *stagger(course, after, c))
 
 
 def elect_leader(vessels: tuple, alive: tuple[str, ...] | set[str]) -> str | None:

@@ -121,7 +121,8 @@ class Controller:
     wait_span: float = 200.0  # m of lag past lag_tolerance at which the leader is slowest ("track")
     wait_floor: float = 0.5  # the least share of its own speed the leader slows to ("track")
     change_rate: float = 3.0  # m/s a slot may move during a formation change ("track")
-    change_stagger: float = 40.0  # m astern per priority rank a changing slot bulges ("track")
+    change_stagger: float = 40.0  # m apart mid-change that slots of successive priority ranks pass ("track")
+    change_ahead: float = 1.0  # m/s a changing slot may move forward relative to the leader ("track")
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
     route: bool = True  # whoever leads steers along a route planned round the circles it knows

@@ -40,15 +40,26 @@ def test_leader_wait_is_linear_in_speed_share_down_to_its_floor():
 
 
 def test_an_exchange_is_stretched_to_the_change_rate_and_staggered():
-    # +-55 deg at 120 m: 2 * 120 sin 55 = 196.6 m sideways, at 3 m/s 65.5 s > 20 s
+    # +-55 deg at 120 m: 2 * 120 sin 55 = 196.6 m sideways. Rank 1 bulges 30 m ahead at
+    # f = 0.75 (its forward leg: 30 / 0.75 = 40 m of window share), rank 2 30 m astern at
+    # f = 0.25 and back ahead on 40 m too: sqrt(196.6^2 + 40^2) / 3 m/s = 66.9 s > 20 s,
+    # and 40 m / 1 m/s = 40 s forward alone.
     a, b = Slot(120.0, math.radians(55.0), 1), Slot(120.0, math.radians(-55.0), 2)
     c = Controller()
-    assert core.change_window(a, b, 120.0, 20.0, c) == pytest.approx(120.0 + 240.0 * math.sin(math.radians(55.0)) / 3.0)
+    side = 240.0 * math.sin(math.radians(55.0))
+    assert core.change_window(a, b, 120.0, 20.0, c) == pytest.approx(120.0 + math.hypot(side, 40.0) / 3.0)
+    assert core.change_window(b, a, 120.0, 20.0, c) == pytest.approx(120.0 + math.hypot(side, 40.0) / 3.0)
     assert core.change_window(a, b, 120.0, 20.0, Controller(formation="paper")) == 140.0
+    # a slow forward bound rules: 40 m at 0.5 m/s
+    assert core.change_window(a, b, 120.0, 20.0, Controller(change_ahead=0.5)) == pytest.approx(200.0)
     tasks = (Task(120.0, 20.0, {"F1": b, "F2": a}),)
     t2 = core.change_window(a, b, 120.0, 20.0, c)
     mid = 120.0 + (t2 - 120.0) / 2.0
     one = core.desired_position("F1", a, tasks, mid, np.zeros(2), 0.0, c)
     two = core.desired_position("F2", b, tasks, mid, np.zeros(2), 0.0, c)
-    # mid-change both are on the leader's track; the one taking priority 2 is 40 m further astern
+    # mid-change both are on the leader's track, change_stagger (40 m) apart: F1, taking
+    # priority 2, astern, each at 2/3 of its 30 m bulge
     assert_allclose(two - one, [40.0, 0.0], atol=1e-9)
+    assert_allclose(one, [-120.0 * math.cos(math.radians(55.0)) - 20.0, 0.0], atol=1e-9)
+    # at the ends no bulge: the slots themselves
+    assert_allclose(core.desired_position("F1", a, tasks, t2, np.zeros(2), 0.0, c), core.slot_position(np.zeros(2), 0.0, b), atol=1e-9)
