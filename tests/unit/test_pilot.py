@@ -15,7 +15,7 @@ from numpy.testing import assert_allclose
 from fleet.core.model import initial_state, steady_surge
 from fleet.core.params import Controller, Slot, Vessel, VesselModel
 from fleet.core.report import Report
-from vessel_agent import pilot
+from vessel_agent import lead, pilot
 
 P = VesselModel()
 C = Controller()
@@ -96,7 +96,7 @@ def test_leader_waits_for_a_lagging_follower_eq_19_20():
     )
     p = leader_pilot(followers=(f1, f2, f3, f4), c=PAPER)
     s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", reports, live=("L", "F1", "F2", "F3", "F4"))
-    assert pilot.lagging_followers(p, s) == [2000.0, 2800.0]
+    assert lead.lagging_followers(p, s) == [2000.0, 2800.0]
     out, _ = pilot.step(p, s, pilot.Memory())
     # min(min(n_F) + n_c, n_Lm) = min(min(2000, 2800) + 500, 4000) = 2500
     assert out.rpm_limit == 2500.0

@@ -1,0 +1,99 @@
+"""Whoever leads: where it steers (its route), and how fast (waiting for its followers).
+
+Pure functions of the pilot, the snapshot and the memory (`vessel_agent.pilot` holds those
+types and calls `leader_plan` once a tick when the vessel leads).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fleet.core.model import course as course_of
+from vessel_agent import formation, route
+
+if TYPE_CHECKING:
+    from vessel_agent.pilot import Memory, Pilot, Snapshot
+
+
+def leader_aim(pilot: Pilot, snap: Snapshot, memory: Memory, goal: np.ndarray) -> tuple[np.ndarray, Memory]:
+    """The point whoever leads steers f1 for, on its route round what it knows (`route.steer`)."""
+    circles = np.array(sorted(set(pilot.chart) | memory.known), dtype=float).reshape(-1, 3)
+    aim, plan = route.steer(memory.route, snap.t, snap.state[:2], goal, circles, pilot.area, pilot.controller.route_lookahead)
+    return aim, replace(memory, route=plan)
+
+
+def follower_lags(pilot: Pilot, snap: Snapshot) -> list[tuple[str, float, float]]:
+    """(id, thruster speed, distance astern of its slot) of every follower heard from within
+    `report_timeout` and not yet arrived, in the leader's present frame."""
+    c = pilot.controller
+    here, heading = snap.state[:2], course_of(snap.state)
+    out = []
+    for report in snap.reports.values():
+        if report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
+            continue
+        follower = next((v for v in pilot.fleet if v.id == report.sender), None)
+        if follower is None or follower.slot is None:
+            continue
+        desired = formation.desired_position(report.sender, follower.slot, pilot.tasks, snap.t, here, heading, c)
+        behind = -formation.slot_error(np.array([report.x, report.y]), desired, heading)[0]
+        out.append((report.sender, float(report.n), float(behind)))
+    return sorted(out)
+
+
+def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
+    """Thruster speeds of the followers the leader should wait for (eq. 19).
+
+    Eq. 19-20 cap the leader at the slowest follower's thruster speed plus n_c. Taken over
+    every follower, the cap feeds on itself: a slow leader puts the sub-targets close
+    (d_track = V_L t_p), the followers ease off, and the cap drops again, until the whole
+    formation crawls (seen on a dense field). A follower at or ahead of its slot is slow
+    because it can afford to be; only those more than `lag_tolerance` astern of their
+    slot, heard from within `report_timeout`, hold the leader back.
+    """
+    return [n for _, n, behind in follower_lags(pilot, snap) if behind > pilot.controller.lag_tolerance]
+
+
+def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float) -> tuple[float, Memory]:
+    """The leader's thruster limit from its followers' lag, and its memory of their progress.
+
+    A follower counts while its lag shrinks: one whose least lag has not improved for
+    `wait_timeout` (wedged, or gone another way) stops holding the leader back until it
+    is within `lag_tolerance` again. The waits add up, (1 - speed share) s a second, to at
+    most `wait_budget`: with many followers one of them nearly always lags and recovers a
+    little, and an unbounded wait kept fleet-30's leader at its floor from t = 80 s on.
+    """
+    c = pilot.controller
+    known = {fid: (least, since) for fid, least, since in memory.progress}
+    progress, counted = [], [0.0]
+    for fid, _, behind in follower_lags(pilot, snap):
+        least, since = known.get(fid, (behind, snap.t))
+        if behind <= c.lag_tolerance or behind < least - 1.0:
+            least, since = behind, snap.t
+        progress.append((fid, least, since))
+        if snap.t - since <= c.wait_timeout:
+            counted.append(behind)
+    limit = formation.leader_wait_rpm(max(counted), own_limit, c.lag_tolerance, c.wait_span, c.wait_floor)
+    if memory.waited >= c.wait_budget:
+        limit = own_limit
+    waited = memory.waited + (1.0 - (limit / own_limit) ** 2) * pilot.interval if own_limit > 0.0 else memory.waited
+    return limit, replace(memory, progress=tuple(progress), waited=waited)
+
+
+def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
+    """Whoever leads: its goal, the point f1 steers for on its route (None: the goal itself),
+    its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory."""
+    c, v, p = pilot.controller, pilot.vessel, pilot.vessel.model
+    goal = v.goal if v.goal is not None else pilot.fleet_goal
+    target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
+    steer = None
+    if c.route and goal is not None:
+        steer, memory = leader_aim(pilot, snap, memory, target)
+    own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
+    if c.formation == "track":
+        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit)
+    else:
+        rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
+    return target, steer, rpm_limit, memory
