@@ -92,12 +92,15 @@ def test_report_tabulates_the_formation_measures_of_the_metrics(finished: Path, 
 
 
 def test_a_stretch_below_a_metre_a_second_is_reported_stuck(tmp_path: Path) -> None:
-    # Test one's field with seed 4 and no route: the followers wedged behind the leader
-    sc = scenario_io.load(SCENARIOS / "paper-test-1.toml", ["run.seed=4", "controller.route=false", "run.duration=280"])
+    # follower1's agent killed at 60 s: its hull winds down and lies still to the end
+    kill = 'faults=[{vessel="follower1", kind="kill", at=60.0}]'
+    sc = scenario_io.load(SCENARIOS / "paper-test-1.toml", [kill, "run.duration=150"])
     run_memory(sc, tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     stuck = {vid: v["stuck"] for vid, v in metrics["vessels"].items() if v["stuck"]}
-    assert stuck, "the wedged followers of this field are not reported"
+    assert set(stuck) == {"follower1"}, stuck
+    (span,) = stuck["follower1"]
+    assert 60.0 < span["from"] < 90.0 and span["to"] == 150.0
     text = report(tmp_path).read_text()
     for vid, spans in stuck.items():
         row = next(line for line in text.splitlines() if line.startswith(f"| **{vid}** | "))
