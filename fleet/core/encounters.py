@@ -29,7 +29,10 @@ within the encounter clearance of each other.
   - give-way (15, 16): the first clear action is a starboard turn or a slow-down, early, and
     own does not cross ahead of the target (it crosses the target's course line astern of it);
   - stand-on (17): course and speed kept (no clear action) while the range is above
-    `action_range`; after that, action is allowed but not a turn to port (17(c));
+    `action_range`; after that, action is allowed but not a turn to port (17(c)). A first
+    clear action that own's duty to keep out of the way of another target ship asks for
+    (a starboard turn, or giving way a slow-down), while that duty lasts, is no breach: rule
+    17 (a) (i) is a two-vessel rule, and rules 14-16 come first (docs/spec.md, "Encounters");
   - overtaken (17 via 13): course and speed kept above `action_range`, as stand-on, any side after;
   - overtaking (13): keep out of the way, either side: the near-miss condition alone.
 
@@ -165,8 +168,30 @@ def crossed_ahead(own: Track, target: Track, k0: int) -> bool:
     return bool(c[i] * rel[i, 0] + s[i] * rel[i, 1] > 0.0)
 
 
-def judge(own: Track, target: Track, k0: int, t_cpa: float, situation: str, ranked: str, ev: Evaluation) -> tuple[bool, str]:
-    """Did own comply with rules 13-17 against the target (module docstring)? (verdict, why)."""
+# What a duty to keep out of the way asks of own (rules 14, 15-16): the first clear action
+# these may be, so that the same action towards a second target is not a stand-on breach.
+STANDING = (colregs.STAND_ON, colregs.OVERTAKEN)
+DUTY_ACTIONS = {colregs.HEAD_ON: ("starboard",), colregs.GIVE_WAY: ("starboard", "slow")}
+
+
+@dataclass(frozen=True)
+class Duty:
+    """Own's duty to act for another target ship, from its detection to its CPA (s)."""
+
+    other: str
+    start: float
+    end: float
+    actions: tuple[str, ...]
+
+
+def judge(
+    own: Track, target: Track, k0: int, t_cpa: float, situation: str, ranked: str, ev: Evaluation, duties: tuple[Duty, ...] = ()
+) -> tuple[bool, str]:
+    """Did own comply with rules 13-17 against the target (module docstring)? (verdict, why).
+
+    duties: own's duties to keep out of the way of other target ships; a stand-on or
+    overtaken vessel's early action is the one such a duty asks for while it lasts (a
+    starboard turn, or giving way a slow-down) is no breach of rule 17 (docs/spec.md)."""
     if ranked in (COLLISION, NEAR_MISS):
         return False, f"did not keep clear ({ranked})"
     k1 = max(k0, int(np.searchsorted(own.t, t_cpa, side="right")) - 1)
@@ -175,13 +200,17 @@ def judge(own: Track, target: Track, k0: int, t_cpa: float, situation: str, rank
         return True, "kept out of the way"
     if situation in (colregs.STAND_ON, colregs.OVERTAKEN):
         k, kind = first_action(own, k0, k1, ev)
+        why = "held course and speed"
         if k is not None and dist[k] > ev.action_range:
-            return False, f"did not hold course and speed ({kind} at {dist[k]:.0f} m)"
+            duty = next((d for d in duties if d.start <= own.t[k] <= d.end and kind in d.actions), None)
+            if duty is None:
+                return False, f"did not hold course and speed ({kind} at {dist[k]:.0f} m)"
+            why = f"held course and speed but for its duty to {duty.other} ({kind} at {dist[k]:.0f} m)"
         if situation == colregs.STAND_ON:
             k, kind = first_action(own, k0, k1, ev, turns_only=True)
             if kind == "port":
                 return False, f"turned to port for a vessel on its port side (at {dist[k]:.0f} m)"
-        return True, "held course and speed"
+        return True, why
     k, kind = first_action(own, k0, k1, ev, turns_only=situation == colregs.HEAD_ON)
     if k is None:
         return False, "no clear action before CPA"
@@ -194,9 +223,10 @@ def judge(own: Track, target: Track, k0: int, t_cpa: float, situation: str, rank
     return True, f"{kind} at {dist[k]:.0f} m"
 
 
-def pair(own: Track, other: Track, detection_range: float, ev: Evaluation) -> dict | None:
+def pair(own: Track, other: Track, detection_range: float, ev: Evaluation, duties: tuple[Duty, ...] = ()) -> dict | None:
     """One pair's record for metrics.json, or None when it is left out (a target never detected,
-    vessels that never came within the encounter clearance)."""
+    vessels that never came within the encounter clearance). duties: own's to other target
+    ships (`judge`)."""
     t_cpa, d_cpa, _ = closest(own, other)
     clearance = d_cpa - own.size - other.size
     ranked = rank(clearance, ev)
@@ -237,8 +267,17 @@ def pair(own: Track, other: Track, detection_range: float, ev: Evaluation) -> di
     elif record["situation"] == colregs.NONE:
         record["why"] = "no rule applies"
     else:
-        record["compliant"], record["why"] = judge(own, other, int(seen[0]), t_cpa, record["situation"], ranked, ev)
+        record["compliant"], record["why"] = judge(own, other, int(seen[0]), t_cpa, record["situation"], ranked, ev, duties)
     return record
+
+
+def duties_of(records: list[dict]) -> tuple[Duty, ...]:
+    """Every duty to keep out of the way among one vessel's judged records of target ships."""
+    return tuple(
+        Duty(r["other"], float(r["detected"]), float(r["cpa"]["t"]), DUTY_ACTIONS[r["situation"]])
+        for r in records
+        if r["kind"] == TARGET and r["compliant"] is not None and r["situation"] in DUTY_ACTIONS
+    )
 
 
 def evaluate(scenario: Scenario, rows: list[tuple]) -> tuple[list[dict], dict]:
@@ -251,11 +290,20 @@ def evaluate(scenario: Scenario, rows: list[tuple]) -> tuple[list[dict], dict]:
     targets = [t for t in every if t.kind == TARGET]
     records = []
     for i, own in enumerate(vessels):
-        for other in vessels[i + 1 :] + targets:
-            record = pair(own, other, d_a, ev)
-            if record is not None:
-                records.append(record)
+        mine = [r for r in (pair(own, other, d_a, ev) for other in targets) if r is not None]
+        duties = duties_of(mine)  # a stand-on pair is judged again knowing own's duties to the others
+        mine = [
+            pair(own, other, d_a, ev, duties) if r["situation"] in STANDING and duties else r for r, other in _with(mine, targets)
+        ]
+        peers = [r for r in (pair(own, other, d_a, ev) for other in vessels[i + 1 :]) if r is not None]
+        records.extend(peers + mine)
     return records, summary(records)
+
+
+def _with(records: list[dict], targets: list[Track]) -> list[tuple[dict, Track]]:
+    """Each target record with its target's track."""
+    by_name = {t.name: t for t in targets}
+    return [(r, by_name[r["other"]]) for r in records]
 
 
 def summary(records: list[dict]) -> dict:

@@ -192,6 +192,36 @@ def test_stand_on_turning_to_port_late_does_not_comply():
     assert r["compliant"] is False and "port" in r["why"], r
 
 
+def _conflict(own: Track) -> dict[str, dict]:
+    """own's records against a target from port (stand-on) and one from starboard (give-way),
+    both meeting it at (0, 540) at t = 60 s, judged as a run judges them (`evaluate`'s two passes)."""
+    port = sail("TS1", *FROM_PORT[:1], [(0.0, 0.0, 8.0)], kind=TARGET, size=20.0)
+    starboard_ts = sail("TS2", (480.0, 560.0), [(0.0, math.pi, 8.0)], kind=TARGET, size=20.0)
+    first = [encounters.pair(own, ts, 500.0, EV) for ts in (port, starboard_ts)]
+    duties = encounters.duties_of([r for r in first if r is not None])
+    return {ts.name: encounters.pair(own, ts, 500.0, EV, duties) for ts in (port, starboard_ts)}
+
+
+def test_a_stand_on_vessel_giving_way_to_a_second_target_is_no_stand_on_breach():
+    # stand-on to TS1 (from port), give-way to TS2 (from starboard): the early starboard turn
+    # rules 15-16 ask for towards TS2 is not held against it towards TS1 (rule 17 is a two-vessel rule)
+    own = sail("own", (0.0, 0.0), [(0.0, NORTH, 9.0), (25.0, starboard(30), 9.0), (40.0, NORTH, 9.0)])
+    r = _conflict(own)
+    assert r["TS2"]["situation"] == colregs.GIVE_WAY and r["TS2"]["compliant"] is True, r["TS2"]
+    assert r["TS1"]["situation"] == colregs.STAND_ON and r["TS1"]["compliant"] is True, r["TS1"]
+    assert "duty to TS2" in r["TS1"]["why"]
+    # the same turn with TS1 alone is a breach, as before
+    alone = encounters.pair(own, sail("TS1", *FROM_PORT[:1], [(0.0, 0.0, 8.0)], kind=TARGET, size=20.0), 500.0, EV)
+    assert alone["compliant"] is False and alone["why"].startswith("did not hold")
+
+
+def test_a_duty_excuses_only_the_action_it_asks_for():
+    # a turn to port is no give-way action: towards the stand-on target it is still a breach
+    own = sail("own", (0.0, 0.0), [(0.0, NORTH, 9.0), (25.0, starboard(-30), 9.0), (40.0, NORTH, 9.0)])
+    r = _conflict(own)
+    assert r["TS1"]["compliant"] is False
+
+
 def test_stand_on_that_holds_into_a_collision_does_not_comply():
     own = sail("own", (0.0, 0.0), [(0.0, NORTH, 9.0)])
     r = encounters.pair(own, target(*FROM_PORT), 500.0, EV)
