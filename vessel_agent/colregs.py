@@ -45,6 +45,7 @@ from fleet.core.params import Colregs
 
 SIDE_SCALE = 20.0  # m: how sharply "ahead of the bow" and "on the starboard side" switch
 MATCH = 15.0  # m: a target found this near where a remembered one should be is that one
+AIM_BEYOND = 500.0  # m: a follower holding course aims this far past its held track's end
 PASSING = (colregs.HEAD_ON, colregs.GIVE_WAY, colregs.OVERTAKING)  # the situations judged by the passage
 
 
@@ -208,6 +209,37 @@ def violation(e: Encounter, target: np.ndarray, ends: Ends, critical: bool, own_
         faster = np.minimum(np.maximum(change / s.slow, 0.0), 1.0)
         return np.minimum(1.0, 0.3 * port + 0.4 * (1.0 - action) + 0.3 * 0.5 * (1.0 + np.tanh(ahead / SIDE_SCALE)) + 0.2 * faster)
     return np.zeros(len(turn))
+
+
+def holding(known: tuple[Encounter, ...], targets: np.ndarray, state: np.ndarray, own_radius: float, s: Colregs) -> Encounter | None:
+    """The stand-on duty own keeps course and speed for now (rule 17 (a) (i)): the target of
+    greatest risk, when own stands on for it (stand-on or overtaken) and it is not yet near
+    enough to act for (`act_range`, `act_time`); None otherwise. A lesser risk that asks own
+    to keep out of the way (a target passing farther off) is left to f6 alone."""
+    if not any(e.kind in (colregs.STAND_ON, colregs.OVERTAKEN) for e in known):
+        return None
+    risk, t_cpa = risks(state, targets, own_radius, s)
+    i = int(np.argmax(risk))
+    if risk[i] <= 0.0 or known[i].kind not in (colregs.STAND_ON, colregs.OVERTAKEN):
+        return None
+    if math.hypot(targets[i, 0] - state[X], targets[i, 1] - state[Y]) < s.act_range or t_cpa[i] < s.act_time:
+        return None
+    return known[i]
+
+
+def hold(
+    ships: tuple[np.ndarray, tuple[Encounter, ...]], state: np.ndarray, own_radius: float, s: Colregs, horizon: float, aim: np.ndarray, reference: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A follower's aim (2,) and reference track (S+1, 2) over `horizon` s; while it holds for
+    a stand-on duty (`holding`), its own course and speed of then instead of its slot's: a
+    follower is a vessel of its own to a target ship, and a slot that moves as the leader
+    acts (or gives way) would take it off the course the rule tells it to keep."""
+    e = holding(ships[1], ships[0], state, own_radius, s)
+    if e is None:
+        return aim, reference
+    way = np.array([math.cos(e.course), math.sin(e.course)])
+    along = np.linspace(0.0, e.speed * horizon, len(reference))[:, None]
+    return state[[X, Y]] + way * (e.speed * horizon + AIM_BEYOND), state[[X, Y]] + along * way
 
 
 def score(

@@ -476,6 +476,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
             memory = replace(memory, encounters=colregs.remember(memory.encounters, movers, snap.state, snap.t))
             ships = (movers, memory.encounters)
         aim = target if steer is None else steer
+        if ships is not None and reference is not None:  # a follower keeps a stand-on vessel's course and speed
+            aim, reference = colregs.hold(ships, snap.state, p.length / 2.0, c.colregs, c.horizon, aim, reference)
         decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships)
     out = Output(
         command=decision.command,

@@ -121,3 +121,25 @@ def test_against_the_remembered_course_a_give_way_vessel_that_has_turned_enough_
     traj, times = batch(turned, deltas=(AHEAD, PORT))
     hold, back = colregs.score(traj, times, target[None, :], 3.5, S, known)
     assert hold > back  # turning back to port, towards the old course, pays
+
+
+def test_a_follower_holds_its_course_and_speed_for_the_riskiest_target_while_it_stands_on():
+    stand_on = mover(700.0, 700.0, -90.0, 8.0)  # on the port bow, crossing to starboard: stand-on, CPA ~ 88 s
+    known = colregs.remember((), stand_on[None, :], own(), 0.0)
+    assert known[0].kind == rules.STAND_ON
+    assert colregs.holding(known, stand_on[None, :], own(), 3.5, S) == known[0]
+    reference = np.zeros((31, 2)) + [50.0, -80.0]  # a slot that has moved off to starboard
+    aim, held = colregs.hold((stand_on[None, :], known), own(), 3.5, S, 15.0, np.array([60.0, -90.0]), reference)
+    assert held[:, 1] == pytest.approx(0.0) and held[-1, 0] == pytest.approx(8.0 * 15.0)  # own course (+x), own speed
+    assert aim[1] == pytest.approx(0.0) and aim[0] > held[-1, 0]
+    # near enough to act for (rule 17 (b)): the slot again
+    near = mover(90.0, 90.0, -90.0, 8.0)
+    assert colregs.holding(colregs.remember((), near[None, :], own(), 0.0), near[None, :], own(), 3.5, S) is None
+    # a riskier target own must keep out of the way of: the slot, and f6 decides
+    give_way = mover(300.0, -300.0, 90.0, 8.0)
+    both = np.array([stand_on, give_way])
+    known2 = colregs.remember((), both, own(), 0.0)
+    assert colregs.risks(own(), both, 3.5, S)[0].argmax() == 1
+    assert colregs.holding(known2, both, own(), 3.5, S) is None
+    a, ref = colregs.hold((both, known2), own(), 3.5, S, 15.0, np.array([60.0, -90.0]), reference)
+    assert ref is reference and a.tolist() == [60.0, -90.0]
