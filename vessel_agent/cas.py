@@ -82,6 +82,25 @@ def relevant(obstacles: np.ndarray, position: np.ndarray, reach: float, d_r: flo
     return obstacles[gap <= d_r + reach * (1.0 + np.hypot(obstacles[:, 3], obstacles[:, 4]) / 5.0)]
 
 
+def near_traffic(traffic: list[Peer], position: np.ndarray, reach: float) -> list[Peer]:
+    """The traffic whose predicted track (as a polyline) passes within `reach` m of
+    `position`: what any rollout could bring within d_r (the caller's reach adds d_r to how
+    far the vessel can go in a horizon). Far traffic costs a decision nothing."""
+    return [ship for ship in traffic if track_distance(ship.track, position) <= reach]
+
+
+def track_distance(track: np.ndarray, point: np.ndarray) -> float:
+    """The least distance from `point` (2,) to the polyline `track` (J, 2), m."""
+    if len(track) == 1:
+        return float(np.hypot(*(track[0] - point)))
+    a, b = track[:-1], track[1:]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    f = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    foot = a + ab * f[:, None]
+    return float(np.hypot(foot[:, 0] - point[0], foot[:, 1] - point[1]).min())
+
+
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -97,6 +116,7 @@ def decide(
     drift: np.ndarray | None = None,
     rudder_bias: float = 0.0,
     targets: tuple[np.ndarray, tuple[colregs.Encounter, ...]] | None = None,
+    traffic: list[Peer] | None = None,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -108,7 +128,9 @@ def decide(
     rudder_bias: rad the rollouts add to every steering command and to the gear, for the
     yaw moment the model misses (`vessel_agent.drift.rudder_bias`); targets: the target
     ships (T, 5) and the vessel's memory of each, for the COLREGs term (None: the moving
-    obstacles within reach, each judged as it is now). One
+    obstacles within reach, each judged as it is now); traffic: the vessels of other
+    formations at their predicted tracks (`vessel_agent.groups`), avoided at the full d_r
+    like moving obstacles (None or empty: one formation, the paper's J bit for bit). One
     rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
@@ -131,8 +153,11 @@ def decide(
         heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
 
-    objective = terms.Objective.of(c, p)
+    ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
+    objective = terms.Objective.of(c, p, traffic=bool(ships))
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
+    if ships:
+        ctx = replace(ctx, **dict(zip(("traffic", "traffic_radii"), peer_tracks(ships, times), strict=True)))
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)
         if targets is None:
             ctx = replace(ctx, targets=near[np.hypot(near[:, 3], near[:, 4]) > 0.0])

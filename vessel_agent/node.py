@@ -7,8 +7,9 @@ those reports were lost and when the others became visible, and the pilot uses t
 visible report of each peer no newer than k-1. What arrives first never changes a
 decision, so a run is a pure function of its scenario and seed, faults included.
 
-Who leads is elected from the simulator's list of live agents (`formation.elect_leader`),
-so every agent agrees on it without a message of its own.
+Who leads is elected from the simulator's list of live agents (`formation.elect_leader`,
+over the agent's own formation only: `fleet.core.groups`), so every agent agrees on it
+without a message of its own, and a follower never takes another formation's leader.
 
 An agent that missed ticks (paused, restarted) rejoins without waiting for peers and
 without the reports it held from before: the reports it missed are gone, as they would be
@@ -33,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleet.core import groups
 from fleet.core.model import course, speed
 from fleet.core.params import Scenario
 from fleet.wire import messages
@@ -221,7 +223,7 @@ class Agent:
         state, tick = self.states[k], self.ticks[k]
         reports = self.peers.visible(k - 1, state.t)
         contacts = {cid: pilot.Contact(cid, *map(float, row)) for cid, row in zip(state.contact_ids, state.contacts)}
-        leader = formation.elect_leader(self.scenario.vessels, set(tick.alive) | {self.id})  # see Snapshot.live
+        leader = formation.elect_leader(self.pilot.fleet, set(tick.alive) | {self.id})  # its own formation; see Snapshot.live
         role = "leader" if leader == self.id else "follower"
         live = frozenset(tick.alive) | {self.id}
         return pilot.Snapshot(
@@ -376,7 +378,7 @@ def warm_up(pilot_: pilot.Pilot, scenario: Scenario, vessel_id: str) -> None:
     moving = (*(np.asarray(v.start[:2]) + 90.0 * ahead), 5.0, -ahead[0], -ahead[1])
     for obstacles in (np.zeros((0, 5)), np.array([fixed, moving], dtype=float)):
         snap = pilot.Snapshot(
-            t=0.0, state=state, obstacles=obstacles, contacts={}, reports={}, role=v.role, leader_id=scenario.leader.id
+            t=0.0, state=state, obstacles=obstacles, contacts={}, reports={}, role=v.role, leader_id=groups.leader_of(scenario.vessels, v.formation).id
         )
         pilot.step(pilot_, snap, pilot.Memory())
 

@@ -22,25 +22,18 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fleet.core import geometry
+from fleet.core import groups as fleet_groups
 from fleet.core.model import X, Y, rollout
 from fleet.core.model import course as course_of
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report, usable
-from vessel_agent import colregs, formation, route
+from vessel_agent import colregs, formation, groups, route
 from vessel_agent import drift as drift_estimate
-from vessel_agent.cas import Decision, Peer, decide
+from vessel_agent.cas import Decision, decide
+from vessel_agent.peers import Contact, held, peer_view
+
+__all__ = ["Contact", "Memory", "Output", "Pilot", "Snapshot", "held", "peer_view", "step"]
 from vessel_agent.terms import NAMES
-
-
-@dataclass(frozen=True)
-class Contact:
-    """A vessel seen by radar: true position now, course over ground and speed."""
-
-    id: str
-    x: float
-    y: float
-    course: float
-    speed: float
 
 
 @dataclass(frozen=True)
@@ -99,18 +92,22 @@ class Pilot:
     interval: float
     tasks: tuple[Task, ...] = ()
     base_slot: Slot | None = None
-    fleet_goal: tuple[float, float] | None = None  # the leader's goal, for whoever leads
-    fleet: tuple[Vessel, ...] = ()  # every vessel of the scenario (their slots)
+    fleet_goal: tuple[float, float] | None = None  # its formation's leader's goal, for whoever leads
+    fleet: tuple[Vessel, ...] = ()  # every vessel of its own formation (their slots; the others are traffic)
     leader_rpm: float | None = None  # the leader's own limit n_Lm, for whoever leads
     chart: tuple[tuple[float, float, float], ...] = ()  # the scenario's map circles, known from the start
     area: tuple[tuple[float, float], tuple[float, float]] | None = None
+    traffic_ids: frozenset[str] = frozenset()  # the vessels of every other formation (`vessel_agent.groups`)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, vessel_id: str) -> Pilot:
-        v, lead = scenario.vessel(vessel_id), scenario.leader
+        v = scenario.vessel(vessel_id)
+        lead, crew = fleet_groups.leader_of(scenario.vessels, v.formation), fleet_groups.crew(scenario.vessels, vessel_id)
         limit = lead.max_rpm if lead.max_rpm is not None else lead.model.max_rpm
         chart = tuple((c.center[0], c.center[1], c.radius) for c in scenario.map_circles)
-        return cls(v, scenario.controller, scenario.run.control_interval, scenario.tasks, v.slot, lead.goal, scenario.vessels, limit, chart, scenario.area)
+        tasks = tuple(k for k in scenario.tasks if set(k.slots) <= {m.id for m in crew})  # its own formation's changes
+        others = frozenset(o.id for o in scenario.vessels) - {m.id for m in crew}
+        return cls(v, scenario.controller, scenario.run.control_interval, tasks, v.slot, lead.goal, crew, limit, chart, scenario.area, others)
 
     def line(self, slot: Slot) -> float | None:
         """How far astern `slot` sails in a line (B = 0), m; None for the paper's eq. 17."""
@@ -122,36 +119,6 @@ class Pilot:
     def line_unit(self) -> float | None:
         """The fleet's line spacing (`formation.line_unit`), worked out once, not per call."""
         return formation.line_unit(tuple(v.slot for v in self.fleet if v.slot is not None))
-
-
-def peer_view(report: Report | None, contact: Contact | None, now: float, c: Controller, interval: float) -> tuple[str, np.ndarray | None, np.ndarray | None]:
-    """How a peer is known, with its predicted track relative to now: mode, times (J,), track (J, 2)."""
-    if report is not None:
-        age = now - report.t
-        if age <= c.horizon:
-            times = np.arange(len(report.plan)) * report.plan_step - age
-            mode = "fresh" if age <= 1.5 * interval else "stale"
-            return mode, times, report.plan
-    if contact is not None:
-        times = np.array([0.0, c.horizon])
-        vel = contact.speed * np.array([np.cos(contact.course), np.sin(contact.course)])
-        start = np.array([contact.x, contact.y])
-        return "contact", times, np.stack([start, start + vel * c.horizon])
-    return "none", None, None
-
-
-def held(contact: Contact, horizon: float) -> tuple[np.ndarray, np.ndarray]:
-    """The track of a hull whose agent is gone: where its radar contact is now, for the horizon.
-
-    It replaces the peer's last plan and its constant-velocity contact. Uncommanded, its
-    thruster winds down after `command_timeout` and it stops a few tens of metres on, not
-    the speed * horizon (135 m at 9 m/s) that constant velocity puts it. Seen at constant velocity, a follower
-    astern of a peer just cut off ran up to the slowing hull, stopped 17 m off pointing at
-    it, and its lag held the leader back (eq. 19) until the peer returned: goals 0/3 in
-    paper Test one after a 120 s loss at t = 80 s (tests/scenario/test_faults.py).
-    """
-    here = np.array([contact.x, contact.y])
-    return np.array([0.0, horizon]), np.stack([here, here])
 
 
 @dataclass(frozen=True)
@@ -424,8 +391,6 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         memory = replace(memory, drift=drift_estimate.update(memory.drift, snap.t, snap.state, memory.last_command, p, c, pilot.interval))
         drift = np.array(memory.drift.value)
     obstacles = detected(snap.obstacles, snap.state[:2], c)
-    peers: list[Peer] = []
-    modes: dict[str, str] = {}
     rpm_limit = p.max_rpm
     pd_memory = memory.pd
     reference = None
@@ -439,25 +404,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         memory = remember_trail(memory, snap)
         target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
         reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
-    for pid in sorted(set(snap.reports) | set(snap.contacts)):
-        mode, times, track = peer_view(snap.reports.get(pid), snap.contacts.get(pid), snap.t, c, pilot.interval)
-        modes[pid] = mode
-        contact = snap.contacts.get(pid)
-        gone = bool(snap.live) and pid not in snap.live
-        if gone and contact is not None:
-            times, track = held(contact, c.horizon)  # its last plan is no one's any more
-        # The paper's leader leaves internal collision avoidance to its followers; a hull
-        # whose agent is gone follows nobody, so the leader avoids it like any obstacle.
-        if snap.role == "leader" and pid in snap.live:
-            continue
-        radius = p.length / 2.0 + c.peer_margin
-        if times is not None and track is not None:
-            peers.append(Peer(pid, times, track, radius))
-        if mode == "stale" and contact is not None and not gone:
-            # A stale plan may be wrong (the peer may have stopped): its radar contact, at
-            # constant velocity, is avoided as well.
-            _, ctimes, ctrack = peer_view(None, contact, snap.t, c, pilot.interval)
-            peers.append(Peer(f"{pid}:contact", ctimes, ctrack, radius))  # type: ignore[arg-type]
+    peers, traffic, modes = groups.others(pilot, snap)
 
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
     if arrived:
@@ -476,7 +423,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
             memory = replace(memory, encounters=colregs.remember(memory.encounters, movers, snap.state, snap.t))
             ships = (movers, memory.encounters)
         aim = target if steer is None else steer
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships)
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic)
     out = Output(
         command=decision.command,
         plan=decision.plan,

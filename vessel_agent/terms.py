@@ -57,6 +57,8 @@ class Context:
     targets: np.ndarray = field(default_factory=lambda: np.zeros((0, 5)))
     encounters: tuple[colregs.Encounter, ...] | None = None  # the vessel's memory of each target, or None
     drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
+    traffic: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (S+1, R, 2) other formations' vessels
+    traffic_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) m, hull plus `peer_margin`
 
 
 class Source(Protocol):
@@ -114,6 +116,26 @@ class PeerClearance:
 
     def read(self, gap: np.ndarray) -> np.ndarray:
         return gap * (self.d_r / self.peer_range)
+
+
+@dataclass(frozen=True)
+class TrafficClearance:
+    """The same distance to the vessels of other formations (traffic, `vessel_agent.groups`)
+    at their predicted tracks: Context -> (K,) m, +inf with none. They keep no slot with this
+    vessel, so f2 reads them at full range, as it reads the moving obstacles, capped at d_r.
+    Only in the objective when some traffic is within reach (a scenario of one formation
+    never has it: the paper's J, bit for bit)."""
+
+    name: ClassVar[str] = "traffic"
+    d_r: float
+
+    def measure(self, ctx: Context) -> np.ndarray:
+        if ctx.traffic.ndim != 3 or ctx.traffic.shape[1] == 0:
+            return np.full(ctx.rollouts.shape[0], np.inf)
+        return cost.safety(ctx.rollouts, ctx.traffic, ctx.traffic_radii, self.d_r, ctx.own_radius)
+
+    def read(self, gap: np.ndarray) -> np.ndarray:
+        return gap
 
 
 def measure(ctx: Context, sources: tuple[Source, ...]) -> Context:
@@ -217,9 +239,12 @@ class Objective:
     weights: Weights
 
     @classmethod
-    def of(cls, c: Controller, p: VesselModel) -> Objective:
-        """The paper's objective with this project's readings, from the controller and the hull."""
+    def of(cls, c: Controller, p: VesselModel, traffic: bool = False) -> Objective:
+        """The paper's objective with this project's readings, from the controller and the hull;
+        `traffic`: other formations' vessels are within reach (`TrafficClearance`)."""
         sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
+        if traffic:
+            sources += (TrafficClearance(c.safety_range),)
         terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
         if c.weights.colregs > 0.0:  # off, it is not even evaluated: the paper's J, bit for bit
             terms += (ColregsTerm(c.colregs),)

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from fleet.core import formation
+from fleet.core import groups
 from fleet.core.model import X, Y, course, speed
 from fleet.core.params import Scenario
 from fleet.wire import messages
@@ -192,11 +192,13 @@ class Simulator:
                 self.fault_stage[i] = 2
 
     def elect(self, alive: tuple[str, ...]) -> None:
-        """Follow the agents' leader election; record a change."""
-        leader = formation.elect_leader(self.scenario.vessels, alive)
-        if leader is not None and leader != self.world.leader_id:
-            self.world.leader_id = leader
-            self.emit("leader_change", vessel=leader)
+        """Follow the agents' leader election, each formation within itself; record a change
+        (naming the formation when the scenario has more than one)."""
+        leaders = self.world.leaders
+        for name, leader in groups.elect(self.scenario.vessels, alive).items():
+            if leader is not None and leader != leaders[name]:
+                leaders[name] = leader
+                self.emit("leader_change", vessel=leader, **({"formation": name} if len(leaders) > 1 else {}))
 
     def run(self, progress: Callable[[float, float], None] | None = None) -> dict:
         """Run the scenario to its end; write the run directory; return metrics.

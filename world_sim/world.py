@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fleet.core import formation, geometry
+from fleet.core import formation, geometry, groups
 from fleet.core.model import PSI, N, R, U, V, X, Y, course, initial_state, speed
 from fleet.core.params import Scenario
 from world_sim import plant
@@ -41,7 +41,7 @@ class World:
     collisions: list[dict] = field(default_factory=list)
     events: list[dict] = field(default_factory=list)
     min_separation: float = float("inf")
-    leader_id: str = field(init=False)
+    leaders: dict[str, str] = field(init=False)  # who leads each formation now, by its name
     _touching: set[tuple[str, str]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
@@ -50,7 +50,7 @@ class World:
         self.states = np.array([initial_state(v.start[0], v.start[1], v.heading) for v in vs])
         self.truth = {v.id: Truth() for v in vs}
         self.models = [v.model for v in vs]
-        self.leader_id = self.scenario.leader.id
+        self.leaders = {name: groups.leader_of(vs, name).id for name in groups.names(vs)}
         env = self.scenario.environment
         self.weather = Weather(env, self.scenario.run.seed) if env.active else None
 
@@ -79,12 +79,13 @@ class World:
         return float(np.arctan2(vel[1], vel[0])), float(np.hypot(*vel))
 
     def desired(self, vessel: str) -> np.ndarray | None:
-        """A follower's desired position around the leader's true pose now (eq. 13, 21): its
-        position and its course over ground."""
+        """A follower's desired position around its own formation's leader's true pose now
+        (eq. 13, 21): its position and its course over ground."""
         v = self.scenario.vessel(vessel)
-        if v.slot is None or vessel == self.leader_id:
+        leader = self.leaders[v.formation]
+        if v.slot is None or vessel == leader:
             return None
-        i = self.index(self.leader_id)
+        i = self.index(leader)
         lead = self.states[i]
         # around the leader's course over ground (its course through the water, undisturbed)
         heading = course(lead) if self.weather is None else self.over_ground(i)[0]
@@ -109,15 +110,15 @@ class World:
 
     def _update_goals(self) -> None:
         radius = self.scenario.controller.goal_radius
-        lead = self.truth[self.leader_id]
         for v in self.scenario.vessels:
             tr = self.truth[v.id]
             if tr.reached_at is not None:
                 continue
             pos = self.states[self.index(v.id)][:2]
-            if v.id == self.leader_id:
-                end = np.asarray(self.scenario.leader.goal)
-            elif lead.reached_at is not None:
+            leader = self.leaders[v.formation]
+            if v.id == leader:
+                end = np.asarray(groups.leader_of(self.scenario.vessels, v.formation).goal)
+            elif self.truth[leader].reached_at is not None:
                 end = self.desired(v.id)
             else:
                 continue

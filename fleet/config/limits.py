@@ -75,11 +75,19 @@ def check_spacing(file: str, scenario: Scenario) -> None:
         expected = f"a start at least {HULL_LENGTHS:g} hull lengths ({gap:g} m) from vessels[{i}].start {show(list(vessels[i].start))}"
         raise ScenarioError(file, f"vessels[{j}].start", expected, show(list(vessels[j].start)))
     index = {v.id: k for k, v in enumerate(vessels)}
-    followers = [v for v in vessels if v.slot is not None]
+    for group in dict.fromkeys(v.formation for v in vessels):  # each formation's slots are around its own leader
+        _check_slots(file, scenario, index, group)
+
+
+def _check_slots(file: str, scenario: Scenario, index: dict[str, int], group: str) -> None:
+    """One formation's slots, also after each task that changes it, SLOT_HULL_LENGTHS apart."""
+    vessels = scenario.vessels
+    lengths = [v.model.length for v in vessels]
+    followers = [v for v in vessels if v.slot is not None and v.formation == group]
     layouts = [("vessels[{k}].slot", {v.id: v.slot for v in followers})]
     slots = dict(layouts[0][1])
     for t, task in enumerate(scenario.tasks):
-        slots = slots | task.slots
+        slots = slots | {vid: s for vid, s in task.slots.items() if vessels[index[vid]].formation == group}
         layouts.append((f"tasks[{t}].slots.{{id}}", dict(slots)))
     for key, layout in layouts:
         ids = list(layout)

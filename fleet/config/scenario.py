@@ -83,7 +83,7 @@ def _build(raw: dict[str, Any], file: str, base_dir: Path, limits: caps.Limits |
         if m.id in ids:
             raise ScenarioError(file, f"obstacles.dynamic[{i}].id", "an id no vessel has", show(m.id))
     map_circles, map_rows = sections.map_circles(root.table("map"), base_dir)
-    tasks = sections.tasks(root, followers)
+    tasks = sections.tasks(root, followers, {v.id: v.formation for v in vessels})
     comms = sections.comms(root.table("comms"), ids)
     faults = sections.faults(root, ids)
     environment = _section(root, "environment", Environment)

@@ -14,7 +14,20 @@ from pathlib import Path
 
 from fleet.config.rules import DEG, keys, read, read_fields
 from fleet.config.tables import ANY, MISSING, NON_NEGATIVE, POSITIVE, PROBABILITY, Check, ScenarioError, Table, is_number, show
-from fleet.core.params import Circle, Comms, Fault, Link, Mover, Partition, RandomField, Slot, Task, Vessel, VesselModel
+from fleet.core.params import (
+    DEFAULT_FORMATION,
+    Circle,
+    Comms,
+    Fault,
+    Link,
+    Mover,
+    Partition,
+    RandomField,
+    Slot,
+    Task,
+    Vessel,
+    VesselModel,
+)
 
 __all__ = ["FAULT_KINDS", "comms", "faults", "map_circles", "obstacles", "tasks", "vessels"]
 
@@ -34,6 +47,7 @@ def _slot(t: Table, name: str) -> Slot:
 def _vessel(t: Table, base: VesselModel) -> Vessel:
     vessel_id = t.ident("id")
     role = t.string("role", choices=ROLES)
+    group = t.ident("formation", DEFAULT_FORMATION)
     start = t.point("start")
     heading = DEG.to_field(t.number("heading_deg", DEFAULT_HEADING_DEG))
     model = read_fields(t, VesselModel, base, skip=("max_rpm",))  # max_rpm is the leader's n_Lm
@@ -55,11 +69,11 @@ def _vessel(t: Table, base: VesselModel) -> Vessel:
             raise t.error("max_rpm", expected, t.data["max_rpm"])
         slot = _slot(t, "slot")
     t.done()
-    return Vessel(id=vessel_id, role=role, start=start, heading=heading, model=model, goal=goal, max_rpm=max_rpm, slot=slot)
+    return Vessel(id=vessel_id, role=role, start=start, heading=heading, model=model, goal=goal, max_rpm=max_rpm, slot=slot, formation=group)
 
 
 def vessels(root: Table, base: VesselModel) -> tuple[Vessel, ...]:
-    """``[[vessels]]``: unique ids, exactly one leader; each vessel's model is `base` with its own keys."""
+    """``[[vessels]]``: unique ids, exactly one leader in each formation; each vessel's model is `base` with its own keys."""
     tables = root.tables("vessels")
     if not tables:
         raise root.error("vessels", "a scenario with at least one [[vessels]] table", root.data.get("vessels", MISSING))
@@ -69,10 +83,16 @@ def vessels(root: Table, base: VesselModel) -> tuple[Vessel, ...]:
         if v.id in seen:
             raise ScenarioError(root.file, f"vessels[{i}].id", f"a unique id (vessels[{seen[v.id]}] has it)", show(v.id))
         seen[v.id] = i
-    leaders = [i for i, v in enumerate(out) if v.role == "leader"]
-    if len(leaders) != 1:
-        where = ", ".join(f"vessels[{i}]" for i in leaders) or "none"
-        raise ScenarioError(root.file, "vessels", 'exactly one vessel with role = "leader"', where)
+    groups = list(dict.fromkeys(v.formation for v in out))
+    for group in groups:
+        leaders = [i for i, v in enumerate(out) if v.role == "leader" and v.formation == group]
+        if len(leaders) != 1:
+            where = ", ".join(f"vessels[{i}]" for i in leaders) or "none"
+            if groups == [DEFAULT_FORMATION]:
+                raise ScenarioError(root.file, "vessels", 'exactly one vessel with role = "leader"', where)
+            first = next(i for i, v in enumerate(out) if v.formation == group)
+            expected = f'exactly one vessel with role = "leader" in formation "{group}"'
+            raise ScenarioError(root.file, f"vessels[{first}].formation", expected, where)
     return out
 
 
@@ -149,10 +169,13 @@ def _map_file(file: str, key: str, path: Path, base_dir: Path) -> list[list[floa
     return rows
 
 
-def tasks(root: Table, followers: Sequence[str]) -> tuple[Task, ...]:
-    """``[[tasks]]``: new slots for followers, one task after another (eq. 21)."""
+def tasks(root: Table, followers: Sequence[str], formation_of: dict[str, str] | None = None) -> tuple[Task, ...]:
+    """``[[tasks]]``: new slots for followers, one task after another (eq. 21); a task
+    changes one formation: the followers it names sail in the same one (`formation_of`,
+    follower id -> its formation; None: a single formation)."""
     out = []
     end = -math.inf
+    group = formation_of or {}
     for t in root.tables("tasks"):
         at = t.number("at", rule=NON_NEGATIVE)
         duration = t.number("duration", rule=POSITIVE)
@@ -162,6 +185,10 @@ def tasks(root: Table, followers: Sequence[str]) -> tuple[Task, ...]:
         for name in slots_table.data:
             if name not in followers:
                 raise slots_table.error(name, "a follower id (" + ", ".join(followers) + ")", name)
+            first = next(iter(slots), None)
+            if first is not None and group.get(name) != group.get(first):
+                expected = f'a follower of formation "{group.get(first)}" (as {first}: a task changes one formation)'
+                raise slots_table.error(name, expected, f'{name} of formation "{group.get(name)}"')
             slots[name] = _slot(slots_table, name)
         if not slots:
             raise t.error("slots", "at least one follower's new slot", {})

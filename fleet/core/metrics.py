@@ -5,11 +5,12 @@ Input rows follow `world_sim.world.COLUMNS`; nothing here reads files or clocks.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-from fleet.core import formation
+from fleet.core import formation, groups
 from fleet.core.params import Scenario
 
 COLUMNS = ("t", "vessel", "x", "y", "psi_deg", "u", "v", "r", "V", "n_rpm", "delta_deg", "D", "E", "target_x", "target_y")
@@ -126,6 +127,22 @@ def last_arrival(vessels: dict[str, dict]) -> float | None:
     return float(max(times))
 
 
+def formation_open_water(scenario: Scenario, times: np.ndarray, by_vessel: dict[str, np.ndarray], name: str) -> np.ndarray:
+    """`open_water` for one formation: quiet over its own vessels, its own leader far from its
+    goal (with one formation, the whole scenario's). by_vessel: id -> rows (t, x, y, V, n, delta, D, ...)."""
+    lead = groups.leader_of(scenario.vessels, name)
+    lead_series = by_vessel[lead.id]
+    d_min = np.full(len(times), np.inf)
+    for v in groups.members(scenario.vessels, name):
+        series = by_vessel[v.id]
+        idx = np.searchsorted(times, series[:, 0])
+        np.minimum.at(d_min, idx, series[:, 6])
+    gap = np.hypot(lead_series[:, 1] - lead.goal[0], lead_series[:, 2] - lead.goal[1]) if lead.goal else np.full(len(times), np.inf)
+    ids = {v.id for v in groups.members(scenario.vessels, name)}
+    own = dataclasses.replace(scenario, tasks=tuple(k for k in scenario.tasks if set(k.slots) <= ids))  # its own changes
+    return open_water(own, times, d_min, gap)
+
+
 def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[float, str, float]], truth: dict) -> dict[str, dict]:
     """Per-vessel indices: Table 2's max/min/mean of V, n, delta, T, D, plus E, E_open,
     in_formation, loops and stuck (docs/spec.md, "Metrics")."""
@@ -133,16 +150,10 @@ def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[flo
     ids = [v.id for v in scenario.vessels]
     times = np.array(sorted({r[0] for r in rows}))
     by_vessel = {vid: np.array([[r[cols[c]] for c in ("t", "x", "y", "V", "n_rpm", "delta_deg", "D", "E", "psi_deg")] for r in rows if r[1] == vid], dtype=float) for vid in ids}
-    lead = scenario.leader
-    lead_series = by_vessel[lead.id]
-    d_min = np.full(len(times), np.inf)
-    for series in by_vessel.values():
-        idx = np.searchsorted(times, series[:, 0])
-        np.minimum.at(d_min, idx, series[:, 6])
-    gap = np.hypot(lead_series[:, 1] - lead.goal[0], lead_series[:, 2] - lead.goal[1]) if lead.goal else np.full(len(times), np.inf)
-    open_mask = open_water(scenario, times, d_min, gap)
+    open_masks = {name: formation_open_water(scenario, times, by_vessel, name) for name in groups.names(scenario.vessels)}
     out: dict[str, dict] = {}
     for v in scenario.vessels:
+        open_mask = open_masks[v.formation]
         s = by_vessel[v.id]
         tr = truth[v.id]
         t_vals = np.array([x[2] for x in timing if x[1] == v.id], dtype=float)
@@ -156,6 +167,7 @@ def vessel_indices(scenario: Scenario, rows: list[tuple], timing: list[tuple[flo
             e_open_stats["ticks"] = int(np.isfinite(e_open).sum())
         out[v.id] = {
             "role": v.role,
+            "formation": v.formation,
             "reached_goal": tr.reached_at is not None,
             "time_to_goal": tr.reached_at,
             "path_length": round(tr.path_length, 3),

@@ -131,6 +131,9 @@ class Controller:
     estimate_time: float = 20.0  # s: the time constant of that estimate's low-pass filter
 
 
+DEFAULT_FORMATION = "fleet"  # the one formation of a scenario whose vessels name none
+
+
 @dataclass(frozen=True)
 class Slot:
     """A follower's place in the formation: distance d, angle beta, priority k (eq. 12, 17)."""
@@ -152,6 +155,7 @@ class Vessel:
     goal: tuple[float, float] | None = None
     max_rpm: float | None = None  # the leader's own limit n_Lm
     slot: Slot | None = None
+    formation: str = DEFAULT_FORMATION  # the formation it sails in (`fleet.core.groups`)
 
 
 @dataclass(frozen=True)
@@ -318,6 +322,7 @@ class Scenario:
 
     @property
     def leader(self) -> Vessel:
+        """The first formation's leader: the scenario's leader when it has one formation."""
         return next(v for v in self.vessels if v.role == "leader")
 
     def vessel(self, vessel_id: str) -> Vessel:

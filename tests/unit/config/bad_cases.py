@@ -126,6 +126,34 @@ BAD: list[Case] = [
         {},
     ),
     ("bad role", edit('role = "leader"', 'role = "boss"'), "vessels[0].role", {}),
+    # several formations (issue 15): each has exactly one leader, a task changes one of them
+    ("bad formation name", edit('id = "follower2"', 'id = "follower2"\nformation = "a b"'), "vessels[2].formation", {}),
+    ("formation not a string", edit('id = "follower2"', 'id = "follower2"\nformation = 2'), "vessels[2].formation", {}),
+    (
+        "formation without a leader",
+        edit('id = "follower2"', 'id = "follower2"\nformation = "other"'),
+        "vessels[2].formation",
+        {},
+    ),
+    (
+        "formation with two leaders",
+        BASE.replace('id = "leader"\n', 'id = "leader"\nformation = "a"\n')
+        + '\n[[vessels]]\nid = "l2"\nformation = "a"\nrole = "leader"\nstart = [500.0, 0.0]\ngoal = [500.0, 1500.0]\n',
+        "vessels[0].formation",
+        {},
+    ),
+    (
+        "task across formations",
+        BASE
+        + '\n[[vessels]]\nid = "l2"\nformation = "b"\nrole = "leader"\nstart = [500.0, 0.0]\ngoal = [500.0, 1500.0]\n'
+        + '\n[[vessels]]\nid = "b1"\nformation = "b"\nrole = "follower"\nstart = [500.0, -100.0]\n'
+        + "slot = { distance = 100.0, angle_deg = 0.0, priority = 1 }\n"
+        + "\n[[tasks]]\nat = 10.0\nduration = 5.0\nslots = { follower1 = "
+        + SLOT
+        + ", b1 = { distance = 50.0, angle_deg = 0.0, priority = 1 } }\n",
+        "tasks[0].slots.b1",
+        {},
+    ),
     ("duplicate ids", edit('id = "follower2"', 'id = "follower1"'), "vessels[2].id", {}),
     ("bad id characters", edit('id = "follower2"', 'id = "f/2"'), "vessels[2].id", {}),
     ("vessel without start", edit("start = [98.0, -69.0]\n", ""), "vessels[2].start", {}),
