@@ -249,11 +249,15 @@ def evaluate(scenario: Scenario, rows: list[tuple]) -> tuple[list[dict], dict]:
     every = tracks(scenario, rows)
     vessels = [t for t in every if t.kind == VESSEL]
     targets = [t for t in every if t.kind == TARGET]
+    group = {v.id: v.formation for v in scenario.vessels}
     records = []
     for i, own in enumerate(vessels):
         for other in vessels[i + 1 :] + targets:
             record = pair(own, other, d_a, ev)
             if record is not None:
+                if other.kind == VESSEL and group[own.name] != group[other.name]:
+                    # another formation's vessel: no slot kept, but its predicted track is shared, so not a target ship either
+                    record["why"] = "another formation: not judged (predicted tracks shared)"
                 records.append(record)
     return records, summary(records)
 

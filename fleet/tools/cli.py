@@ -108,7 +108,7 @@ def load_or_exit(path: str, overrides: Sequence[str], args: argparse.Namespace |
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    sc = load_or_exit(args.scenario, args.set, args, memory=True)
+    sc = load_or_exit(args.scenario, args.set, args, memory=args.bus == "zenoh")
     print(f"{args.scenario}: ok ({len(sc.vessels)} vessels, {sc.run.duration:.0f} s)")
     return EXIT_OK
 
@@ -320,6 +320,7 @@ def parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="validate a scenario; exit 2 with one line if it is bad")
     check.add_argument("scenario")
     check.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    check.add_argument("--bus", choices=("zenoh", "memory"), default="zenoh", help="check as for a run on this bus (memory: no memory estimate)")
     add_limit_options(check)
     check.set_defaults(func=cmd_check)
 

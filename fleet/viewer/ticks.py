@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fleet.core import formation, geometry
+from fleet.core import formation, geometry, groups
 from fleet.core.model import course
 from fleet.core.params import Scenario
 from fleet.viewer.collisions import Contacts, obstacle_contacts, vessel_contacts
@@ -24,7 +24,7 @@ class TickBook:
     def __init__(self, stream: Stream, scenario: Scenario, events: EventLog) -> None:
         self.stream, self.scenario, self.events = stream, scenario, events
         self.ids = [v.id for v in scenario.vessels]
-        self.leader = scenario.leader.id
+        self.leaders = {name: groups.leader_of(scenario.vessels, name).id for name in groups.names(scenario.vessels)}  # per formation
         self.states: dict[int, dict[str, messages.State]] = {}
         self.obstacles: dict[int, messages.Obstacles] = {}
         self.reached: set[str] = set()
@@ -62,11 +62,11 @@ class TickBook:
         t = next(iter(states.values())).t
         rec = self.stream.at(t)
         circles = geometry.move(ob.circles, 0.0) if ob is not None else None
-        lead = states.get(self.leader)
-        lead_done = self.leader in self.reached
         d_r, goal_radius = self.scenario.controller.safety_range, self.scenario.controller.goal_radius
         for vid, st in states.items():
             v = self.scenario.vessel(vid)
+            leader = self.leaders[v.formation]  # its own formation's
+            lead, lead_done = states.get(leader), leader in self.reached
             pos = np.asarray(st.x[:2], dtype=float)
             if ob is not None and circles is not None:
                 near = float(geometry.clearance(pos, circles)[0])
@@ -74,14 +74,14 @@ class TickBook:
                 for j in obstacle_contacts(pos, circles, v.model.length):
                     self._collision(t, vid, str(ob.ids[j]))
             desired = None
-            if v.slot is not None and lead is not None and vid != self.leader:
+            if v.slot is not None and lead is not None and vid != leader:
                 desired = formation.desired_position(
                     vid, v.slot, self.scenario.tasks, t, np.asarray(lead.x[:2]), course(lead.x), self.scenario.controller
                 )
                 self.stream.scalar(f"series/E/{entity_name(vid)}", t, float(np.hypot(*(pos - desired))))
                 rec.log(f"map/world/vessels/{entity_name(vid)}/slot", rr.Points2D.from_fields(positions=desired[None, :]))
             end = (
-                np.asarray(v.goal, dtype=float) if vid == self.leader and v.goal is not None else (desired if lead_done else None)
+                np.asarray(v.goal, dtype=float) if vid == leader and v.goal is not None else (desired if lead_done else None)
             )
             if vid not in self.reached and end is not None and np.hypot(*(pos - end)) <= goal_radius:
                 self.reached.add(vid)

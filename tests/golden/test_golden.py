@@ -7,6 +7,7 @@ in docs/changelog.md.
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -17,6 +18,10 @@ from fleet.tools.launcher import run_zenoh
 from ..conftest import ROOT
 
 PINNED = json.loads(Path(__file__).with_name("hashes.json").read_text())
+# A hundred vessels take most of an hour on the memory bus on the shared 2-core machine
+# (docs/results.md, "Several formations"): pinned like every other, run when asked for.
+SLOW = {"fleet-100"}
+RUN_SLOW = os.environ.get("FLEET_GOLDEN_SLOW") == "1"
 
 
 def sha256(path: Path) -> str:
@@ -29,6 +34,8 @@ def test_every_shipped_scenario_is_pinned():
 
 @pytest.mark.parametrize("name", sorted(PINNED))
 def test_memory_bus_run_matches_its_golden_hash(run_scenario, name):
+    if name in SLOW and not RUN_SLOW:
+        pytest.skip(f"{name}: set FLEET_GOLDEN_SLOW=1 to run it")
     _, run_dir = run_scenario(name)
     assert sha256(run_dir / "timeseries.csv") == PINNED[name], f"{name}: behaviour changed"
 

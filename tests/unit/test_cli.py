@@ -56,9 +56,17 @@ def test_unknown_option_exits_2():
 
 def test_shipped_scenarios_check_ok():
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
-        proc = subprocess.run([str(BIN / "fleet"), "check", str(path)], capture_output=True, text=True, timeout=60)
+        # fleet-100 is above the default vessel cap, and 100 agent processes over Zenoh need
+        # more memory than this machine has: it is checked as for the memory bus it runs on
+        big = ["--max-vessels", "100", "--bus", "memory"] if path.stem == "fleet-100" else []
+        proc = subprocess.run([str(BIN / "fleet"), "check", str(path), *big], capture_output=True, text=True, timeout=60)
         assert proc.returncode == 0, proc.stderr
         assert "ok" in proc.stdout
+
+
+def test_fleet_100_is_refused_without_a_raised_vessel_cap():
+    proc = subprocess.run([str(BIN / "fleet"), "check", str(ROOT / "scenarios" / "fleet-100.toml")], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "vessels: expected at most 50 vessels" in proc.stderr
 
 
 @pytest.mark.parametrize("program", ["world-sim", "obstacle-gen", "vessel-agent"])
