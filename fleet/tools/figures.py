@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from fleet.core import formation, metrics
+from fleet.core import formation, groups, metrics
 from fleet.viewer.styles import DYNAMIC_OBSTACLE_COLOR, PLAN_COLOR, STATIC_OBSTACLE_COLOR, vessel_colors
 from world_sim import obstacles as obstacle_field
 
@@ -58,9 +58,17 @@ def snapshot_times(run: Run, count: int = PANELS) -> list[float]:
 
 
 def end_areas(run: Run) -> dict[str, np.ndarray]:
-    """Each vessel's end area centre: the leader's goal; a follower's slot when the leader arrived."""
+    """Each vessel's end area centre: its formation leader's goal; a follower's slot when that leader arrived."""
+    out: dict[str, np.ndarray] = {}
+    for name in groups.names(run.scenario.vessels):
+        out |= _end_areas(run, name)
+    return out
+
+
+def _end_areas(run: Run, name: str) -> dict[str, np.ndarray]:
+    """`end_areas` of formation `name`."""
     sc = run.scenario
-    lead = sc.leader
+    lead = groups.leader_of(sc.vessels, name)
     out: dict[str, np.ndarray] = {}
     if lead.goal is not None:
         out[lead.id] = np.asarray(lead.goal, dtype=float)
@@ -75,7 +83,7 @@ def end_areas(run: Run) -> dict[str, np.ndarray]:
     u, v = s["u"][k], s["v"][k]
     heading = math.radians(s["psi_deg"][k])
     crs = heading if math.hypot(u, v) < 0.1 else heading + math.atan2(v, u)  # fleet.core.model.course
-    for f in sc.vessels:
+    for f in groups.members(sc.vessels, name):
         if f.slot is not None and f.id != lead.id:
             out[f.id] = formation.desired_position(f.id, f.slot, sc.tasks, reached, pos, crs, sc.controller)
     return out
