@@ -288,6 +288,7 @@ def evaluate(scenario: Scenario, rows: list[tuple]) -> tuple[list[dict], dict]:
     every = tracks(scenario, rows)
     vessels = [t for t in every if t.kind == VESSEL]
     targets = [t for t in every if t.kind == TARGET]
+    group = {v.id: v.formation for v in scenario.vessels}
     records = []
     for i, own in enumerate(vessels):
         mine = [r for r in (pair(own, other, d_a, ev) for other in targets) if r is not None]
@@ -296,6 +297,10 @@ def evaluate(scenario: Scenario, rows: list[tuple]) -> tuple[list[dict], dict]:
             pair(own, other, d_a, ev, duties) if r["situation"] in STANDING and duties else r for r, other in _with(mine, targets)
         ]
         peers = [r for r in (pair(own, other, d_a, ev) for other in vessels[i + 1 :]) if r is not None]
+        for record, other in _with(peers, vessels[i + 1 :]):
+            if group[own.name] != group[other.name]:
+                # another formation's vessel: no slot kept, but its predicted track is shared, so not a target ship either
+                record["why"] = "another formation: not judged (predicted tracks shared)"
         records.extend(peers + mine)
     return records, summary(records)
 
