@@ -162,7 +162,8 @@ def test_an_outsider_without_the_key_changes_nothing(tmp_path):
     assert nodes <= set(by_node), by_node
     assert all(found - {"duplicate"} == {"signature"} for found in by_node.values()), by_node  # a resend may be a duplicate
     assert metrics["rejected"]["obstacle-gen"]["clock"]["signature"] > 0
-    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == undisturbed_sends(out)  # what the run itself sent
+    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"]
+    assert_run_sends_only(metrics, out)  # what the run itself sent
 
 
 def test_an_insider_with_the_key_is_stopped_by_validation(tmp_path):
@@ -176,7 +177,8 @@ def test_an_insider_with_the_key_is_stopped_by_validation(tmp_path):
         rep = metrics["rejected"][f"vessel-agent:{v}"]["report"]
         assert rep["unknown_sender"] > 0 and rep["shape"] > 0 and rep["nonfinite"] > 0
     assert metrics["rejected"]["world-sim"]["command"]["range"] > 0
-    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"] == undisturbed_sends(out)  # no forgery counted as delivered
+    assert metrics["comms"]["delivered"] == metrics["comms"]["sent"]
+    assert_run_sends_only(metrics, out)  # no forgery counted as delivered
 
 
 def undisturbed_sends(out: Path) -> int:
@@ -184,3 +186,13 @@ def undisturbed_sends(out: Path) -> int:
     (the timeseries has one row per vessel per tick), so 3 x 2 x ticks."""
     ticks = ((out / "timeseries.csv").read_text().count("\n") - 1) // 3
     return 3 * 2 * ticks
+
+
+def assert_run_sends_only(metrics: dict, out: Path) -> None:
+    """The links counted the run's own reports and nothing else. Links are counted on the
+    receiving side, so a report of the final tick that reaches a peer whose agent has already
+    ended is not counted (seen once in a full CI run: 1685 of 1686): the count may fall short
+    by at most that final tick's 3 x 2 reports, never exceed them (a forgery counted as
+    delivered would)."""
+    expected = undisturbed_sends(out)
+    assert expected - 3 * 2 <= metrics["comms"]["sent"] <= expected, (metrics["comms"], expected)
