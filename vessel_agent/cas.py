@@ -9,7 +9,7 @@ import numpy as np
 from fleet.core import geometry
 from fleet.core.model import X, Y, rollout, steady_surge
 from fleet.core.params import Controller, VesselModel
-from vessel_agent import colregs, control_set, cost, terms
+from vessel_agent import colregs, control_set, cost, route, terms
 from vessel_agent import drift as drift_estimate
 
 
@@ -86,19 +86,7 @@ def near_traffic(traffic: list[Peer], position: np.ndarray, reach: float) -> lis
     """The traffic whose predicted track (as a polyline) passes within `reach` m of
     `position`: what any rollout could bring within d_r (the caller's reach adds d_r to how
     far the vessel can go in a horizon). Far traffic costs a decision nothing."""
-    return [ship for ship in traffic if track_distance(ship.track, position) <= reach]
-
-
-def track_distance(track: np.ndarray, point: np.ndarray) -> float:
-    """The least distance from `point` (2,) to the polyline `track` (J, 2), m."""
-    if len(track) == 1:
-        return float(np.hypot(*(track[0] - point)))
-    a, b = track[:-1], track[1:]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    f = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
-    foot = a + ab * f[:, None]
-    return float(np.hypot(foot[:, 0] - point[0], foot[:, 1] - point[1]).min())
+    return [ship for ship in traffic if route.off_route(ship.track, position) <= reach]
 
 
 def decide(

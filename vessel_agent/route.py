@@ -252,7 +252,10 @@ def steer(
 
 
 def off_route(route: np.ndarray, position: np.ndarray) -> float:
-    """Distance from `position` to the route's polyline, m."""
+    """Distance from `position` to the polyline `route` (J, 2), m (a single point's distance
+    for J = 1)."""
+    if len(route) == 1:
+        return float(np.hypot(*(route[0] - position)))
     seg = np.diff(route, axis=0)
     lengths2 = (seg * seg).sum(axis=1)
     rel = position - route[:-1]

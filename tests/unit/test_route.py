@@ -69,6 +69,7 @@ def test_off_route_is_the_distance_to_the_polyline() -> None:
     path = np.array([[0.0, 0.0], [0.0, 100.0], [100.0, 100.0]])
     assert route.off_route(path, np.array([30.0, 50.0])) == pytest.approx(30.0)
     assert route.off_route(path, np.array([50.0, 130.0])) == pytest.approx(30.0)
+    assert route.off_route(path[:1], np.array([30.0, 40.0])) == pytest.approx(50.0)  # one point
 
 
 def test_blocked_and_segment_gap() -> None:
