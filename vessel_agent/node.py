@@ -47,6 +47,11 @@ from vessel_agent import formation, pilot
 
 log = logging.getLogger(__name__)
 SIM_GRACE = 60.0  # s without the simulator's token before an agent gives up (a cut link may heal)
+# s: an agent that has decided nothing for this long (starting, rejoining, the clock held for
+# a fault) says again what it hears. Over Zenoh an announcement published before the link to
+# the simulator carries it is lost, and the simulator holds a rejoin until it knows the links
+# are up (`world_sim.sim_node.linked`). The same content each time: idempotent.
+ANNOUNCE_EVERY = 1.0
 # who alone may send the clock and the obstacle reports (world_sim.sim_node.NAME, world_sim.obstacle_node.NAME)
 CONTROL: dict[type, str] = {messages.Tick: "world-sim", messages.Obstacles: "obstacle-gen"}
 
@@ -82,6 +87,7 @@ class Agent:
         self.sim_lost_at: float | None = None
         self.heard_nodes: set[str] = set()  # other nodes whose tokens reach this one (obstacle-gen)
         self.sent: dict[str, tuple[str, bytes]] = {}  # report, report-1, command: key and payload, for a resend
+        self.announced = self.active = time.monotonic()  # its last announcement, its last decision (wall s)
 
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
@@ -120,6 +126,8 @@ class Agent:
                 break
             if self.paused:
                 continue
+            if time.monotonic() - max(self.active, self.announced) > ANNOUNCE_EVERY:
+                self.announce()  # deciding nothing for a while: see ANNOUNCE_EVERY
             next_k = 0 if self.last_decided is None else self.last_decided + 1
             ready = [k for k in self.states if k >= next_k and self.ready(k)]
             if ready:
@@ -181,6 +189,7 @@ class Agent:
 
     def announce(self) -> None:
         """Tell the simulator which nodes this one can hear (see `messages.Links`)."""
+        self.announced = time.monotonic()
         links = messages.Links(vessel=self.id, hears=frozenset(self.alive_peers | self.heard_nodes))
         self.bus.publish(self.keys.links_of(self.id), links.event())
 
@@ -260,30 +269,12 @@ class Agent:
         # over ground when the vessel estimates its drift; else through the water, as the paper
         crs, spd = (course(x), speed(x)) if out.drift is None else drift_estimate.over_ground(x, out.drift)
         report = messages.Report(
-            sender=self.id,
-            k=k,
-            t=snap.t,
-            role=snap.role,
-            x=float(x[0]),
-            y=float(x[1]),
-            course=crs,
-            speed=spd,
-            n=float(x[8]),
-            arrived=out.arrived,
-            plan=out.plan,
-            plan_step=out.plan_step,
+            sender=self.id, k=k, t=snap.t, role=snap.role, x=float(x[0]), y=float(x[1]), course=crs, speed=spd,
+            n=float(x[8]), arrived=out.arrived, plan=out.plan, plan_step=out.plan_step,
         )
         command = messages.Command(
-            sender=self.id,
-            k=k,
-            t=snap.t,
-            delta=out.command[0],
-            n=out.command[1],
-            target=np.asarray(out.target),
-            T=elapsed,
-            arrived=out.arrived,
-            fallback=out.fallback,
-            peer_modes=out.peer_modes,
+            sender=self.id, k=k, t=snap.t, delta=out.command[0], n=out.command[1], target=np.asarray(out.target),
+            T=elapsed, arrived=out.arrived, fallback=out.fallback, peer_modes=out.peer_modes,
         )
         self.sent.pop("report-1", None)
         if "report" in self.sent:
@@ -292,6 +283,7 @@ class Agent:
         self.publish(self.keys.command(self.id), command, "command")
         self.counters["decisions"] += 1
         self.last_decided, self.last_alive = k, self.ticks[k].alive
+        self.active = time.monotonic()
 
     def forget(self, k: int) -> None:
         """Drop inputs no later decision can use (keep reports as old as the horizon)."""

@@ -31,6 +31,12 @@ if TYPE_CHECKING:
 STOP_GRACE = 3.0  # s between SIGTERM and SIGKILL when stopping a child
 POLL = 0.05  # s between two looks at the children while the run goes on
 STARTUP_POLL = 0.02  # s between two looks while waiting for the tokens
+# An agent ended by one of these was stopped from outside (an operator, a test, the OOM
+# killer), not by its own fault: while this session has not yet heard the clock, the
+# simulator (which may already have started it) decides whether the agent is lost to the
+# run or never came up, and `wait_up` names it in either case. Any other exit at start-up
+# (a Python error, SIGSEGV, SIGABRT) is a crash of the start.
+KILLED_FROM_OUTSIDE = frozenset({signal.SIGKILL, signal.SIGTERM, signal.SIGINT, signal.SIGHUP})
 
 Progress = Callable[[float, float], None]
 
@@ -98,6 +104,14 @@ def stop_all(children: list[Child], grace: float = STOP_GRACE) -> None:
         except (ProcessLookupError, PermissionError):
             pass
         ch.proc.wait()
+
+
+def ended(ch: Child) -> str:
+    """' (killed by signal N)' or ' (exit status N)' for a child that has ended, else ''."""
+    code = None if ch.proc is None else ch.proc.poll()
+    if code is None:
+        return ""
+    return f" (killed by signal {-code})" if code < 0 else f" (exit status {code})"
 
 
 def wait_until(deadline: float, children: list[Child]) -> None:
@@ -200,8 +214,8 @@ class Supervisor:
             if time.monotonic() - self.started > timeout:
                 from fleet.wire import messages
 
-                missing = sorted(messages.Keys.token_of(k)[1] for k in holders.keys() - alive)
-                raise RuntimeError(f"nodes did not come up within {timeout:.0f} s: {', '.join(missing)}")
+                missing = sorted(((messages.Keys.token_of(k)[1], holders[k]) for k in holders.keys() - alive), key=lambda m: m[0])
+                raise RuntimeError(f"nodes did not come up within {timeout:.0f} s: {', '.join(name + ended(ch) for name, ch in missing)}")
             time.sleep(STARTUP_POLL)
 
     def finish(self) -> None:
@@ -251,5 +265,5 @@ class Supervisor:
                 continue
             if ch.critical and code != 0:
                 raise RuntimeError(f"{ch.name} exited with status {code}")
-            if code > 0 or (during_startup and code != 0):
+            if code > 0 or (during_startup and code != 0 and -code not in KILLED_FROM_OUTSIDE):
                 raise RuntimeError(f"{ch.name} crashed (exit status {code})")
