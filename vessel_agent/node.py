@@ -19,7 +19,8 @@ A report owed is waited for as long as it takes, whatever this agent's own view 
 peers' tokens (`Agent.ready`): only a peer whose token has been gone for `peer_wait` s is
 taken for dead and decided without. A message lost on a link that dropped and came back
 (a starved process's lease) is sent again: hearing its tick a second time after deciding
-it (the simulator resends a tick some agent is late on), an agent republishes its last two
+it (the simulator resends a tick some agent is late on), or a second time while it still waits
+on it (two agents may each wait on the other's lost report), an agent republishes its last two
 reports and its command, the same bytes, which receivers that hold them drop as duplicates.
 """
 
@@ -151,6 +152,8 @@ class Agent:
             case messages.Tick() if item.k == self.last_decided:
                 self.resend()  # the simulator is still waiting on this tick: someone missed something
             case messages.Tick():
+                if item.k in self.ticks and item.k - 1 == self.last_decided:
+                    self.resend()  # maybe its report of k-1, lost to a peer it waits on in turn
                 self.ticks[item.k] = item
             case messages.State():
                 self.states[item.k] = item

@@ -1,9 +1,13 @@
 """The simulator's lockstep barrier: tick k waits for its obstacle report and every live agent's command.
 
 An agent whose liveliness token drops is not waited for (the simulator takes it out of
-`alive`); one that has not answered after `resend` s gets its tick again (a node that has
-just thawed may have missed it while its links came back); one silent for `step_timeout`
-s is dropped from the barrier for good. With a deadline instead (realtime), the tick
+`alive`); while some have not answered, the tick goes out again (a node that has just
+thawed may have missed it while its links came back) after `resend` s or three of the run's
+usual ticks, whichever is longer, and then at doubling intervals up to `RESEND_CAP`; one
+silent for `step_timeout` s is dropped from the barrier for good. Every agent that has
+decided the tick answers a resend by republishing its reports and command (a peer may be
+waiting on one), so at 100 vessels a fixed 0.5 s resend of ticks that take seconds was
+most of the bus's traffic; a resend never changes what is decided. With a deadline instead (realtime), the tick
 takes whatever came by then.
 
 In lockstep a token that drops without a fault to explain it is held in doubt for `grace`
@@ -23,7 +27,10 @@ from collections.abc import Callable
 from fleet.wire.messages import Command, Obstacles
 
 log = logging.getLogger(__name__)
-RESEND = 0.5  # s of wall time before a late agent gets its tick again
+RESEND = 0.5  # s of wall time before a late agent gets its tick again, at the least
+RESEND_CAP = 4.0  # s: the longest interval between two resends of one tick
+USUAL_TICKS = 3.0  # a first resend waits at least this many usual (smoothed) ticks
+USUAL_GAIN = 0.1  # the smoothing of the usual tick's wait for its answers
 GRACE = 10.0  # s a lockstep agent's token may be gone, without a fault, before the agent is lost
 
 
@@ -42,6 +49,8 @@ class Barrier:
         self.obstacles: dict[int, Obstacles] = {}  # by tick
         self.doubtful: dict[str, float] = {}  # agents whose token went without a fault: since when
         self.grace = GRACE
+        self.usual = 0.0  # s: a lockstep tick's usual wait for its answers, smoothed
+        self.resends = 0  # how many times a tick went out again
 
     def down(self, vessel: str, at_once: bool) -> bool:
         """An agent's token went: True if it is lost now (at_once: a fault, or realtime), else held in doubt."""
@@ -92,16 +101,21 @@ class Barrier:
         """
         lockstep = deadline is None
         end = self.clock() + self.step_timeout if deadline is None else deadline
-        resend_at = self.clock() + self.resend
+        started = self.clock()
+        interval = max(self.resend, USUAL_TICKS * self.usual)
+        resend_at = started + interval
         while True:
             fresh = {v: c for v, c in self.commands.items() if c.k == k}
             owed = (self.alive | self.rejoining) - set(fresh)
             if lockstep and k in self.obstacles and not owed:
                 self.rejoining.clear()
+                self.usual += USUAL_GAIN * (self.clock() - started - self.usual)
                 return fresh, self.pop(k)
             if lockstep and self.clock() >= resend_at:
                 resend(owed)
-                resend_at = self.clock() + self.resend
+                self.resends += 1
+                interval = min(2.0 * interval, max(RESEND_CAP, interval))
+                resend_at = self.clock() + interval
             if self.clock() >= end:
                 self.rejoining.clear()
                 if owed and lockstep:

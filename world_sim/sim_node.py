@@ -350,8 +350,8 @@ def metrics_of(sim: Simulator, wall: float, reason: str | None) -> dict:
 
 
 def sim_counters(sim: Simulator) -> dict[str, float]:
-    """The simulator's own loop counters: CPU, publishing ticks and states, waiting at the barrier, its bus."""
-    return {k: round(v, 4) for k, v in sim.phases.items()} | sim.bus.timers() | {"ticks": sim.world.k + 1}
+    """The simulator's own loop counters: CPU, publishing ticks and states, waiting at the barrier (and its resends), its bus."""
+    return {k: round(v, 4) for k, v in sim.phases.items()} | sim.bus.timers() | {"ticks": sim.world.k + 1, "resends": sim.barrier.resends}
 
 
 def run(bus: Bus, scenario: Scenario, run_name: str, out_dir: Path | None, **kw: Any) -> dict:

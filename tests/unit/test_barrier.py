@@ -52,12 +52,37 @@ def test_tick_closes_once_the_obstacles_and_every_live_agents_command_are_in():
     assert s.resent == []
 
 
-def test_a_late_agent_gets_its_tick_again_every_half_second():
-    # b answers at poll 10 (1.25 s): resent at 0.5 s and 1.0 s, to b only
-    s = scripted({1: [obstacles(0), command("a", 0)], 10: [command("b", 0)]})
+def test_a_late_agent_gets_its_tick_again_at_doubling_intervals():
+    # b answers at poll 30 (3.75 s): resent at 0.5 s, then 1 s and 2 s later, to b only
+    s = scripted({1: [obstacles(0), command("a", 0)], 30: [command("b", 0)]})
     s.collect(0)
-    assert [owed for _, owed in s.resent] == [{"b"}, {"b"}]
-    assert [t for t, _ in s.resent] == [0.5, 1.0]
+    assert [owed for _, owed in s.resent] == [{"b"}, {"b"}, {"b"}]
+    assert [t for t, _ in s.resent] == [0.5, 1.5, 3.5]
+    assert s.barrier.resends == 3
+
+
+def test_resends_of_one_tick_are_at_most_the_cap_apart():
+    s = scripted({1: [obstacles(0), command("a", 0)], 160: [command("b", 0)]})  # 20 s
+    s.collect(0)
+    times = [t for t, _ in s.resent]
+    assert times[:4] == [0.5, 1.5, 3.5, 7.5]
+    assert {b - a for a, b in zip(times[3:], times[4:])} == {4.0}  # RESEND_CAP
+
+
+def test_a_run_of_slow_ticks_is_not_resent_every_half_second():
+    """Ticks that usually take 1 s (a large fleet): the first resend waits for 3 of them."""
+    s = scripted({})
+    for k in range(40):  # every tick answered after 8 polls (1 s)
+        s.arrivals = {s.polls + 1: [obstacles(k), command("a", k)], s.polls + 8: [command("b", k)]}
+        s.collect(k)
+    assert s.barrier.usual == pytest.approx(1.0, abs=0.02)
+    assert len(s.resent) == 4  # only while the usual tick was being learnt: the first four ticks
+    s.resent.clear()
+    start = s.now
+    s.arrivals = {s.polls + 1: [obstacles(40), command("a", 40)], s.polls + 40: [command("b", 40)]}  # 5 s
+    s.collect(40)
+    assert [round(t - start, 3) for t, _ in s.resent] == [3.0]
+    assert s.barrier.usual == pytest.approx(1.4, abs=0.02)  # the slow tick counts too
 
 
 def test_an_agent_whose_token_drops_is_not_waited_for():

@@ -139,3 +139,17 @@ def test_auto_never_makes_a_mesh_above_ten_vessels_and_an_explicit_one_is_warned
     assert "12 vessels" in topology.mesh_warning(topology.parse("peer"), big)
     assert topology.mesh_warning(topology.parse("peer"), SCENARIO) is None
     assert topology.mesh_warning(topology.parse("router"), big) is None
+
+
+def test_hearing_a_tick_again_while_waiting_on_it_republishes_the_report_a_peer_may_lack():
+    """Two agents each waiting on the other's lost report of k-1 would wait for ever: the
+    simulator's resend of tick k has the waiting one republish its own report of k-1."""
+    agent, seen = agent_after_tick_zero()  # decided tick 0, tick 1's inputs in
+    published = [(key, payload) for key, payload in seen if "/vessel/F/" in key]
+    assert [key.rsplit("/", 1)[1] for key, _ in published] == ["report", "command"]
+    agent.take(report("L", 0))
+    assert not agent.ready(1)  # G's report of tick 0 is owed (lost on its way, say)
+    del seen[:]
+    agent.take(messages.Tick(sender="world-sim", k=1, t=0.5, alive=("F", "G", "L")))  # the resend of tick 1
+    assert sorted(seen) == sorted(published) and agent.counters["resends"] == 1
+    assert not agent.ready(1)  # still waiting for G, which now has F's report
