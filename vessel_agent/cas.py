@@ -154,6 +154,8 @@ def decide(
     ctx = terms.measure(ctx, objective.sources)
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)
+    if reference is not None and c.heading_window < np.pi:
+        keep = cost.heading_window(traj, reference, keep, scores["safety"], c.heading_window)
     j = terms.combine(scores, objective.weights, keep)
     best, fallback = cost.choose(j, keep, scores["safety"], scores["rapidity"])
     return Decision(

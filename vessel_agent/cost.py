@@ -75,6 +75,31 @@ def tracking(traj: np.ndarray, reference: np.ndarray, scale: float) -> np.ndarra
     return scale / (scale + gap.mean(axis=1))
 
 
+def heading_window(traj: np.ndarray, reference: np.ndarray, keep: np.ndarray, safety: np.ndarray, width: float) -> np.ndarray:
+    """The kept candidates whose rollout ends heading within `width` rad of the slot's course,
+    when that costs no safety; else `keep` unchanged (not in the paper).
+
+    traj: (K, S+1, 9); reference: (S+1, 2) the slot's predicted track (f5); keep: (K,) bool
+    after eq. 9; safety: (K,) f2. A follower whose slot is astern or across its bow (the
+    leader slowed or turned towards it, the formation is changing sides) otherwise finds its
+    best candidate in turning round for the slot: f1 and f5 reward pointing at it and being
+    near it at the horizon's end, and a held turn through a full circle can end nearer than
+    slowing does. Inside the window it slows (the follower's slower levels) or crosses
+    over in an S. The window gives way, whole, when its best f2 is below the best kept
+    candidate's: a loop that a hazard forces is still there. A slot that moves less than
+    0.5 m in the last step (an end slot, a stopped leader) has no course, and no window.
+    """
+    step = reference[-1] - reference[-2]
+    if float(np.hypot(step[0], step[1])) < 0.5:
+        return keep
+    course = float(np.arctan2(step[1], step[0]))
+    off = np.abs(np.angle(np.exp(1j * (traj[:, -1, PSI] - course))))
+    inside = keep & (off <= width)
+    if not inside.any() or safety[inside].max() < safety[keep].max() - 1e-9:
+        return keep
+    return inside
+
+
 def stability(cmds: np.ndarray, max_delta: float) -> np.ndarray:
     """f3 = delta_m - |delta| (eq. 8): (K, 2) -> (K,) rad."""
     return max_delta - np.abs(cmds[:, 0])

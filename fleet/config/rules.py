@@ -185,6 +185,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
         "change_ahead": number(POSITIVE),
+        "heading_window": number(_in(0, 180, "(]"), DEG),
         "colregs": table("a table of COLREGs term settings"),
         "estimate_current": FLAG,
         "estimate_time": number(POSITIVE),

@@ -123,6 +123,9 @@ class Controller:
     change_rate: float = 3.0  # m/s a slot may move during a formation change ("track")
     change_stagger: float = 40.0  # m apart mid-change that slots of successive priority ranks pass ("track")
     change_ahead: float = 1.0  # m/s a changing slot may move forward relative to the leader ("track")
+    # rad: in a decision that can afford it, a follower's candidates end heading within this of
+    # its slot's course ("track"; pi: off; `vessel_agent.cost.heading_window`)
+    heading_window: float = 1.5707963267948966  # (90 deg)
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
     route: bool = True  # whoever leads steers along a route planned round the circles it knows

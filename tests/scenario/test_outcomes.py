@@ -74,8 +74,12 @@ def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bou
 
 def loops_in_open_water(run_dir, vessel: str, d_r: float = 200.0) -> list[tuple[float, float]]:
     """(start, end) s of every full circle a vessel turned with no obstacle within d_r at
-    some tick of it: a loop no hazard forced."""
+    some tick of it: a loop no hazard forced. "It" is the shortest stretch of the one-way
+    turn (`metrics.turns`, which joins turns across short straights) over which the heading
+    goes round 360 deg: a turn before or after the circle proper does not count."""
     import csv
+
+    import numpy as np
 
     from fleet.core.metrics import LOOP, turns
 
@@ -83,11 +87,26 @@ def loops_in_open_water(run_dir, vessel: str, d_r: float = 200.0) -> list[tuple[
         rows = [r for r in csv.DictReader(f) if r["vessel"] == vessel]
     psi = [float(r["psi_deg"]) for r in rows]
     free = [float(r["D"]) >= d_r for r in rows]
-    return [
-        (float(rows[a]["t"]), float(rows[b]["t"]))
-        for a, b, sweep in turns(psi)
-        if sweep >= LOOP and any(free[a : b + 1])
-    ]
+    out = []
+    for a, b, sweep in turns(psi):
+        if abs(sweep) < LOOP:
+            continue
+        heading = np.sign(sweep) * np.degrees(np.unwrap(np.radians(psi[a : b + 1])))  # rising, one way
+        i, j = shortest_circle(heading)
+        if any(free[a + i : a + j + 1]):
+            out.append((float(rows[a + i]["t"]), float(rows[a + j]["t"])))
+    return out
+
+
+def shortest_circle(heading) -> tuple[int, int]:
+    """The shortest (i, j) with heading[j] - heading[i] >= 360 deg (heading turns one way)."""
+    best, i = (0, len(heading) - 1), 0
+    for j in range(len(heading)):
+        while i < j and heading[j] - heading[i + 1] >= 360.0:
+            i += 1
+        if heading[j] - heading[i] >= 360.0 and j - i < best[1] - best[0]:
+            best = (i, j)
+    return best
 
 
 @pytest.mark.parametrize("name", ["paper-test-1", "paper-test-2", "paper-test-3", "head-on", "wide-slots"])

@@ -1,0 +1,65 @@
+"""A follower's heading window (`vessel_agent.cost.heading_window`, `controller.heading_window`):
+candidates that end turned away from the slot's course are dropped when that costs no safety."""
+
+import numpy as np
+import pytest
+
+from fleet.core.model import PSI
+from vessel_agent import cost
+
+
+def ends(headings_deg: list[float]) -> np.ndarray:
+    """Rollouts (K, 2, 9) that end at these headings."""
+    traj = np.zeros((len(headings_deg), 2, 9))
+    traj[:, -1, PSI] = np.radians(headings_deg)
+    return traj
+
+
+EAST = np.array([[0.0, 0.0], [5.0, 0.0]])  # a slot moving east at 10 m/s (0.5 s steps)
+
+
+def test_candidates_turned_away_from_the_slot_course_are_dropped():
+    traj = ends([0.0, 80.0, -89.0, 100.0, 180.0, -135.0])
+    keep = np.ones(6, dtype=bool)
+    kept = cost.heading_window(traj, EAST, keep, np.full(6, 200.0), np.radians(90.0))
+    assert kept.tolist() == [True, True, True, False, False, False]
+
+
+def test_the_window_gives_way_when_only_a_turn_away_is_safest():
+    traj = ends([0.0, 180.0])
+    kept = cost.heading_window(traj, EAST, np.ones(2, dtype=bool), np.array([40.0, 120.0]), np.radians(90.0))
+    assert kept.tolist() == [True, True]  # the hazard forces the turn: both stay, J chooses
+
+
+def test_pruned_candidates_stay_pruned_and_an_empty_window_changes_nothing():
+    traj = ends([0.0, 180.0, 170.0])
+    keep = np.array([False, True, True])
+    assert cost.heading_window(traj, EAST, keep, np.full(3, 200.0), np.radians(90.0)).tolist() == [False, True, True]
+
+
+@pytest.mark.parametrize("step", [0.0, 0.3])
+def test_a_slot_that_does_not_move_has_no_course_and_no_window(step):
+    traj = ends([0.0, 180.0])
+    still = np.array([[0.0, 0.0], [step, 0.0]])
+    assert cost.heading_window(traj, still, np.ones(2, dtype=bool), np.full(2, 200.0), np.radians(90.0)).all()
+
+
+def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
+    """Follower 1 starts across the leader's bow from its slot (E 188 m) and, without the
+    window, turns 701 deg one way over the run: 1 loop, E_open 45.7 m (measured). With it,
+    it crosses over in an S."""
+    from pathlib import Path
+
+    from fleet.config import scenario as scenario_io
+    from fleet.tools.launcher import run_memory
+
+    test_one = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-1.toml"
+    results = {}
+    for width in (90, 180):
+        sc = scenario_io.load(test_one, ["run.seed=29", f"controller.heading_window_deg={width}"])
+        results[width] = run_memory(sc, tmp_path / str(width))
+    on, off = results[90], results[180]
+    assert on["collisions"] == [] and all(v["reached_goal"] for v in on["vessels"].values())
+    assert sum(v["loops"] for v in on["vessels"].values()) == 0
+    assert all(v["E_open"]["mean"] < 10.0 for v in on["vessels"].values() if v["role"] == "follower")
+    assert off["vessels"]["follower1"]["loops"] >= 1  # what the window prevents
