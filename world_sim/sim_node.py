@@ -150,7 +150,7 @@ class Simulator:
         while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(linked(self, v) for v in self.agent_ids)):
             if time.monotonic() > deadline:
                 missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
-                raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing)}")
+                raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing or unlinked(self))}")
             self.poll(0.1)
 
     def emit(self, kind: str, **data: object) -> None:
@@ -300,6 +300,12 @@ def linked(sim: Simulator, vessel: str) -> bool:
     if sim.obstacle_gen_alive and "obstacle-gen" not in hears:
         return False  # its obstacle reports come over a link of their own
     return others <= hears and all(vessel in sim.hears.get(o, set()) for o in others)
+
+
+def unlinked(sim: Simulator) -> list[str]:
+    """Who does not hear whom, among the agents that are up: ["follower1 does not hear follower2", ...]."""
+    nodes = sorted(sim.alive) + (["obstacle-gen"] if sim.obstacle_gen_alive else [])
+    return [f"{v} does not hear {o}" for v in sorted(sim.alive) for o in nodes if o != v and o not in sim.hears.get(v, set())]
 
 
 def publish_tick(sim: Simulator, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:

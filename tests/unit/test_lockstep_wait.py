@@ -153,3 +153,12 @@ def test_hearing_a_tick_again_while_waiting_on_it_republishes_the_report_a_peer_
     agent.take(messages.Tick(sender="world-sim", k=1, t=0.5, alive=("F", "G", "L")))  # the resend of tick 1
     assert sorted(seen) == sorted(published) and agent.counters["resends"] == 1
     assert not agent.ready(1)  # still waiting for G, which now has F's report
+
+
+def test_a_start_that_times_out_on_links_says_who_does_not_hear_whom():
+    from types import SimpleNamespace
+
+    from world_sim.sim_node import unlinked
+
+    sim = SimpleNamespace(alive={"F", "G", "L"}, obstacle_gen_alive=True, hears={"F": {"G", "L", "obstacle-gen"}, "G": {"L"}, "L": {"F", "G", "obstacle-gen"}})
+    assert unlinked(sim) == ["G does not hear F", "G does not hear obstacle-gen"]
