@@ -63,3 +63,19 @@ def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
     assert sum(v["loops"] for v in on["vessels"].values()) == 0
     assert all(v["E_open"]["mean"] < 10.0 for v in on["vessels"].values() if v["role"] == "follower")
     assert off["vessels"]["follower1"]["loops"] >= 1  # what the window prevents
+
+
+@pytest.mark.parametrize("seed", [23, 48, 57])
+def test_test_one_fields_where_followers_circled_without_the_window(tmp_path, seed):
+    """Test one seeds whose followers turned a full circle with the window off (measured:
+    seed 23 follower 2, 392 deg; seed 48 follower 2, 424 deg and E_open 232 m; seed 57
+    follower 1, 411 deg): with it, no follower loops and every vessel arrives."""
+    from pathlib import Path
+
+    from fleet.config import scenario as scenario_io
+    from fleet.tools.launcher import run_memory
+
+    test_one = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-1.toml"
+    result = run_memory(scenario_io.load(test_one, [f"run.seed={seed}"]), tmp_path)
+    assert result["collisions"] == [] and all(v["reached_goal"] for v in result["vessels"].values())
+    assert [v["loops"] for v in result["vessels"].values() if v["role"] == "follower"] == [0, 0]
