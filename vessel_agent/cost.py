@@ -15,6 +15,11 @@ from fleet.core.model import PSI, U, V, X, Y, stop_distance
 from fleet.core.params import VesselModel
 
 
+def angle_between(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
+    """|a - b| wrapped to [0, pi], rad (element-wise)."""
+    return np.abs(np.angle(np.exp(1j * (np.asarray(a) - b))))
+
+
 def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
     """f1 = pi - theta at the end of each rollout (eq. 8): (K, S+1, 9), (2,) -> (K,).
 
@@ -31,7 +36,7 @@ def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None
         vy = end[:, U] * sin_p + end[:, V] * cos_p + drift[1]
         course = np.arctan2(vy, vx)
     bearing = np.arctan2(target[1] - end[:, Y], target[0] - end[:, X])
-    theta = np.abs(np.angle(np.exp(1j * (bearing - course))))
+    theta = angle_between(bearing, course)
     return np.pi - theta
 
 
@@ -93,7 +98,7 @@ def heading_window(traj: np.ndarray, reference: np.ndarray, keep: np.ndarray, sa
     if float(np.hypot(step[0], step[1])) < 0.5:
         return keep
     course = float(np.arctan2(step[1], step[0]))
-    off = np.abs(np.angle(np.exp(1j * (traj[:, -1, PSI] - course))))
+    off = angle_between(traj[:, -1, PSI], course)
     inside = keep & (off <= width)
     if not inside.any() or safety[inside].max() < safety[keep].max() - 1e-9:
         return keep
@@ -189,6 +194,6 @@ def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, infl
         half = float(np.arcsin(min(1.0, grown / d)))
         reach_t = float(np.sqrt(max(d * d - grown * grown, 0.0)))
         sides = [bearing + half, bearing - half]
-        pick = min(sides, key=lambda a: abs(np.angle(np.exp(1j * (a - course)))))
+        pick = min(sides, key=lambda a: float(angle_between(a, course)))
         aim = position + reach_t * np.array([np.cos(pick), np.sin(pick)])
     return aim

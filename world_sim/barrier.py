@@ -7,8 +7,8 @@ usual ticks, whichever is longer, and then at doubling intervals up to `RESEND_C
 silent for `step_timeout` s is dropped from the barrier for good. Every agent that has
 decided the tick answers a resend by republishing its reports and command (a peer may be
 waiting on one), so at 100 vessels a fixed 0.5 s resend of ticks that take seconds was
-most of the bus's traffic; a resend never changes what is decided. With a deadline instead (realtime), the tick
-takes whatever came by then.
+most of the bus's traffic; a resend never changes what is decided. With a deadline instead
+(realtime), the tick takes whatever came by then.
 
 In lockstep a token that drops without a fault to explain it is held in doubt for `grace`
 s before the agent counts as lost (`down`, `confirm`): a process starved past its lease
@@ -114,7 +114,7 @@ class Barrier:
             if lockstep and self.clock() >= resend_at:
                 resend(owed)
                 self.resends += 1
-                interval = min(2.0 * interval, max(RESEND_CAP, interval))
+                interval = max(interval, min(2.0 * interval, RESEND_CAP))  # doubling, not past the cap (a longer first wait stays)
                 resend_at = self.clock() + interval
             if self.clock() >= end:
                 self.rejoining.clear()

@@ -18,7 +18,7 @@ import logging
 import os
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -147,10 +147,10 @@ class Simulator:
     def wait_for_nodes(self) -> None:
         """Block until every agent and the obstacle generator hold a liveliness token."""
         deadline = time.monotonic() + self.startup_timeout
-        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and all(linked(self, v) for v in self.agent_ids)):
+        while not (self.obstacle_gen_alive and self.alive >= set(self.agent_ids) and not unheard(self, self.agent_ids)):
             if time.monotonic() > deadline:
                 missing = sorted(set(self.agent_ids) - self.alive) + ([] if self.obstacle_gen_alive else ["obstacle-gen"])
-                raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing or unlinked(self))}")
+                raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing or unheard(self, self.agent_ids))}")
             self.poll(0.1)
 
     def emit(self, kind: str, **data: object) -> None:
@@ -295,17 +295,21 @@ class Simulator:
 def linked(sim: Simulator, vessel: str) -> bool:
     """Whether an agent and every other live agent hear each other (their links are up:
     over Zenoh peers do not relay, and a link's declarations come before its tokens)."""
-    others = sim.alive - {vessel}
-    hears = sim.hears.get(vessel, set())
-    if sim.obstacle_gen_alive and "obstacle-gen" not in hears:
-        return False  # its obstacle reports come over a link of their own
-    return others <= hears and all(vessel in sim.hears.get(o, set()) for o in others)
+    return not unheard(sim, (vessel,))
 
 
-def unlinked(sim: Simulator) -> list[str]:
-    """Who does not hear whom, among the agents that are up: ["follower1 does not hear follower2", ...]."""
-    nodes = sorted(sim.alive) + (["obstacle-gen"] if sim.obstacle_gen_alive else [])
-    return [f"{v} does not hear {o}" for v in sorted(sim.alive) for o in nodes if o != v and o not in sim.hears.get(v, set())]
+def unheard(sim: Simulator, vessels: Iterable[str]) -> list[str]:
+    """Who does not hear whom between each of `vessels` and the live nodes, each once, sorted:
+    ["follower1 does not hear follower2", ...]. A vessel must hear every other live agent and
+    the obstacle generator (its obstacle reports come over a link of their own), and every
+    other live agent must hear it."""
+    gaps: set[tuple[str, str]] = set()
+    for v in vessels:
+        others = sim.alive - {v}
+        hears = sim.hears.get(v, set())
+        gaps |= {(v, o) for o in others | ({"obstacle-gen"} if sim.obstacle_gen_alive else set()) if o not in hears}
+        gaps |= {(o, v) for o in others if v not in sim.hears.get(o, set())}
+    return [f"{a} does not hear {b}" for a, b in sorted(gaps)]
 
 
 def publish_tick(sim: Simulator, k: int, t: float, waiting: tuple[str, ...], only: set[str] | None = None) -> None:

@@ -214,8 +214,9 @@ class Supervisor:
             if time.monotonic() - self.started > timeout:
                 from fleet.wire import messages
 
-                missing = sorted(((messages.Keys.token_of(k)[1], holders[k]) for k in holders.keys() - alive), key=lambda m: m[0])
-                raise RuntimeError(f"nodes did not come up within {timeout:.0f} s: {', '.join(name + ended(ch) for name, ch in missing)}")
+                missing = sorted(holders.keys() - alive, key=lambda k: messages.Keys.token_of(k)[1])
+                names = ", ".join(messages.Keys.token_of(k)[1] + ended(holders[k]) for k in missing)
+                raise RuntimeError(f"nodes did not come up within {timeout:.0f} s: {names}")
             time.sleep(STARTUP_POLL)
 
     def finish(self) -> None:

@@ -1,11 +1,17 @@
 """A follower's heading window (`vessel_agent.cost.heading_window`, `controller.heading_window`):
 candidates that end turned away from the slot's course are dropped when that costs no safety."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from fleet.config import scenario as scenario_io
 from fleet.core.model import PSI
+from fleet.tools.launcher import run_memory
 from vessel_agent import cost
+
+TEST_ONE = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-1.toml"
 
 
 def ends(headings_deg: list[float]) -> np.ndarray:
@@ -48,15 +54,9 @@ def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
     """Follower 1 starts across the leader's bow from its slot (E 188 m) and, without the
     window, turns 701 deg one way over the run: 1 loop, E_open 45.7 m (measured). With it,
     it crosses over in an S."""
-    from pathlib import Path
-
-    from fleet.config import scenario as scenario_io
-    from fleet.tools.launcher import run_memory
-
-    test_one = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-1.toml"
     results = {}
     for width in (90, 180):
-        sc = scenario_io.load(test_one, ["run.seed=29", f"controller.heading_window_deg={width}"])
+        sc = scenario_io.load(TEST_ONE, ["run.seed=29", f"controller.heading_window_deg={width}"])
         results[width] = run_memory(sc, tmp_path / str(width))
     on, off = results[90], results[180]
     assert on["collisions"] == [] and all(v["reached_goal"] for v in on["vessels"].values())
@@ -70,12 +70,6 @@ def test_test_one_fields_where_followers_circled_without_the_window(tmp_path, se
     """Test one seeds whose followers turned a full circle with the window off (measured:
     seed 23 follower 2, 392 deg; seed 48 follower 2, 424 deg and E_open 232 m; seed 57
     follower 1, 411 deg): with it, no follower loops and every vessel arrives."""
-    from pathlib import Path
-
-    from fleet.config import scenario as scenario_io
-    from fleet.tools.launcher import run_memory
-
-    test_one = Path(__file__).resolve().parents[2] / "scenarios" / "paper-test-1.toml"
-    result = run_memory(scenario_io.load(test_one, [f"run.seed={seed}"]), tmp_path)
+    result = run_memory(scenario_io.load(TEST_ONE, [f"run.seed={seed}"]), tmp_path)
     assert result["collisions"] == [] and all(v["reached_goal"] for v in result["vessels"].values())
     assert [v["loops"] for v in result["vessels"].values() if v["role"] == "follower"] == [0, 0]

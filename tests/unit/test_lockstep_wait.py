@@ -158,7 +158,8 @@ def test_hearing_a_tick_again_while_waiting_on_it_republishes_the_report_a_peer_
 def test_a_start_that_times_out_on_links_says_who_does_not_hear_whom():
     from types import SimpleNamespace
 
-    from world_sim.sim_node import unlinked
+    from world_sim.sim_node import linked, unheard
 
     sim = SimpleNamespace(alive={"F", "G", "L"}, obstacle_gen_alive=True, hears={"F": {"G", "L", "obstacle-gen"}, "G": {"L"}, "L": {"F", "G", "obstacle-gen"}})
-    assert unlinked(sim) == ["G does not hear F", "G does not hear obstacle-gen"]
+    assert unheard(sim, ("F", "G", "L")) == ["G does not hear F", "G does not hear obstacle-gen"]
+    assert [v for v in ("F", "G", "L") if linked(sim, v)] == ["L"]  # F is not heard by G
