@@ -48,6 +48,33 @@ def matches(pattern: str, key: str) -> bool:
     return len(pp) == len(kp) and all(a == "*" or fnmatch.fnmatchcase(b, a) and "*" not in b for a, b in zip(pp, kp))
 
 
+class CpuMeter:
+    """CPU seconds spent on a hot path (the codec, handing payloads over), sampled.
+
+    A thread's CPU clock is a system call (3.6-4 us on these VMs, against 0.2-0.4 us for
+    `time.perf_counter`), and a wall clock would count preemption on a loaded machine; so
+    one call in `EVERY` is timed by its thread's clock and counts `EVERY` times, the first
+    call among them. `EVERY` is prime, so that it does not beat with the messages of a
+    tick (3 + the peers' reports) and time the same kinds every tick. Updated without a
+    lock: a statistic, where a rare lost update is harmless.
+    """
+
+    EVERY = 7
+
+    def __init__(self) -> None:
+        self.calls = 0
+        self.seconds = 0.0
+
+    def start(self) -> float | None:
+        """The thread's CPU clock now, when this call is one that is timed; else None."""
+        self.calls += 1
+        return time.thread_time() if self.calls % self.EVERY == 1 else None
+
+    def stop(self, started: float | None) -> None:
+        if started is not None:
+            self.seconds += self.EVERY * (time.thread_time() - started)
+
+
 class Bus(ABC):
     """What a node needs from the middleware."""
 
@@ -60,12 +87,11 @@ class Bus(ABC):
         self.rejections: Counter[tuple[str, str]] = Counter()  # by (key kind, reason)
         self._logged: set[tuple[str, str]] = set()
         self._lock = threading.Lock()
-        # CPU seconds (each thread's own clock, so preemption on a loaded machine is not in
-        # them) spent in the codec (encode + seal; unseal + decode + validate) and in handing
-        # payloads to the transport, summed over threads without a lock (a statistic: a rare
-        # lost update is harmless); the nodes report them in their end-of-run counters.
-        self.codec_s = 0.0
-        self.publish_s = 0.0
+        # CPU seconds spent in the codec (encode + seal; unseal + decode + validate) and in
+        # handing payloads to the transport (`CpuMeter`); the nodes report them in their
+        # end-of-run counters.
+        self.codec = CpuMeter()
+        self.publishing = CpuMeter()
         self.delivered = 0
 
     def use(self, validator: Check) -> None:
@@ -94,9 +120,9 @@ class Bus(ABC):
 
     def seal(self, key: str, msg: Any) -> bytes:
         """A message as the payload to publish on key: encoded, and sealed with the run key."""
-        started = time.thread_time()
+        started = self.codec.start()
         payload = messages.seal(messages.encode(msg), key, self.key)
-        self.codec_s += time.thread_time() - started
+        self.codec.stop(started)
         return payload
 
     def publish(self, key: str, msg: Any) -> None:
@@ -108,17 +134,17 @@ class Bus(ABC):
 
         The payload's signature doubles as its digest for the validator's duplicate check (a
         sealed payload is not hashed twice)."""
-        started = time.thread_time()
+        started = self.codec.start()
         try:
             body = messages.unseal(payload, key, self.key)
             msg = messages.decode(body, expect, messages.Keys.vessel_of(key) if expect in _VESSEL_KINDS else None)
         except messages.Rejected as exc:
-            self.codec_s += time.thread_time() - started
+            self.codec.stop(started)
             self.reject(key, exc.reason, str(exc))
             return
         digest = payload[len(body) :] if len(payload) > len(body) else None
         reason = self.validator.check(key, msg, body, digest) if self.validator is not None else None
-        self.codec_s += time.thread_time() - started
+        self.codec.stop(started)
         if reason is not None:
             self.reject(key, reason)
             return
@@ -127,7 +153,7 @@ class Bus(ABC):
 
     def timers(self) -> dict[str, float]:
         """What the bus spent, for a node's end-of-run counters: codec and publish seconds, messages delivered."""
-        return {"codec_s": round(self.codec_s, 4), "publish_s": round(self.publish_s, 4), "delivered": self.delivered}
+        return {"codec_s": round(self.codec.seconds, 4), "publish_s": round(self.publishing.seconds, 4), "delivered": self.delivered}
 
     @abstractmethod
     def publish_raw(self, key: str, payload: bytes) -> None:

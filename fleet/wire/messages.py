@@ -18,7 +18,6 @@ anything whose tag does not verify (`seal`, `unseal`).
 
 from __future__ import annotations
 
-import hashlib
 import hmac
 import math
 from dataclasses import MISSING, dataclass, field, fields
@@ -49,7 +48,7 @@ class Rejected(ValueError):
 
 
 def _tag(run_key: bytes, key: str, message: bytes) -> bytes:
-    return hmac.new(run_key, key.encode() + b"\0" + message, hashlib.sha256).digest()
+    return hmac.digest(run_key, key.encode() + b"\0" + message, "sha256")  # one call into OpenSSL
 
 
 def seal(message: bytes, key: str, run_key: bytes | None) -> bytes:
@@ -213,11 +212,18 @@ def _pack_value(kind: str, value: Any) -> Any:
 
 
 def _unpack_value(kind: str, name: str, value: Any) -> Any:
+    if kind == "float":  # the commonest, first: decoding is on every receiver's hot path
+        if type(value) is float or (type(value) is int and not isinstance(value, bool)):
+            value = float(value)
+            if not math.isfinite(value):
+                raise Rejected(f"{name}: expected a finite number")
+            return value
+        raise Rejected(f"{name}: expected float" + (", got bool" if isinstance(value, bool) else ""))
     if kind == "array":
         if not isinstance(value, dict) or not isinstance(value.get("data"), bytes):
             raise Rejected(f"{name}: expected an array")
         shape = value.get("shape")
-        if not isinstance(shape, list) or len(shape) > MAX_NDIM or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in shape):
+        if not isinstance(shape, list) or len(shape) > MAX_NDIM or not all(type(s) is int and s >= 0 for s in shape):
             raise Rejected(f"{name}: expected an array shape")
         count = math.prod(shape)  # exact: a huge shape cannot overflow to a small count
         if len(value["data"]) != 8 * count or (count == 0 and any(s > 2**31 for s in shape)):
@@ -236,10 +242,6 @@ def _unpack_value(kind: str, name: str, value: Any) -> Any:
         raise Rejected(f"{name}: expected {kind}, got bool")
     if not isinstance(value, allowed):
         raise Rejected(f"{name}: expected {kind}")
-    if kind == "float":
-        value = float(value)
-        if not np.isfinite(value):
-            raise Rejected(f"{name}: expected a finite number")
     return value
 
 
@@ -251,6 +253,13 @@ def _wire(name: str) -> str:
 
 
 _LAYOUT = {kind: [(f.name, _kind_of(str(f.type)), f) for f in fields(cls)] for kind, cls in MESSAGES.items()}
+# per kind: (field name, wire name, value kind, required) and every key its map may hold,
+# worked out once: decoding is per message on every receiver, so it is on the hot path
+_DECODE = {
+    kind: [(name, _wire(name), vkind, f.default is MISSING and f.default_factory is MISSING) for name, vkind, f in layout]
+    for kind, layout in _LAYOUT.items()
+}
+_KEYS = {kind: frozenset({"v", "kind"} | {wire for _, wire, _, _ in layout}) for kind, layout in _DECODE.items()}
 
 
 def encode(msg: Message) -> bytes:
@@ -281,17 +290,16 @@ def decode(payload: bytes, expect: type | None = None, sender: str | None = None
     cls = MESSAGES[kind]
     if expect is not None and cls is not expect:
         raise Rejected(f"kind {kind!r} on a key for {KINDS.get(expect)!r}")
+    extra = body.keys() - _KEYS[kind]
+    if extra:
+        raise Rejected(f"unknown fields {sorted(map(str, extra))}")
     values: dict[str, Any] = {}
-    for name, ftype, f in _LAYOUT[kind]:
-        wire = _wire(name)
+    for name, wire, ftype, required in _DECODE[kind]:
         if wire not in body:
-            if f.default is MISSING and f.default_factory is MISSING:
+            if required:
                 raise Rejected(f"missing field {wire!r}")
             continue
         values[name] = _unpack_value(ftype, wire, body[wire])
-    extra = set(body) - {"v", "kind"} - {_wire(n) for n, _, _ in _LAYOUT[kind]}
-    if extra:
-        raise Rejected(f"unknown fields {sorted(extra)}")
     if sender is not None and values.get("sender") != sender:
         raise Rejected(f"claims sender {values.get('sender')!r} on a key of {sender!r}", "sender")
     return cls(**values)

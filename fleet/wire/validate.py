@@ -94,9 +94,33 @@ class Limits:
         )
 
     def inside(self, x: Any, y: Any) -> bool:
-        """Whether positions (scalars or arrays) are all inside the box."""
+        """Whether positions (scalars or arrays; an empty array is inside) are all inside the box.
+
+        Cheap on purpose (every receiver asks it of every report): an array by its least and
+        greatest value, a scalar by plain comparison; NaN is never inside."""
         x0, x1, y0, y1 = self.box
-        return bool(np.all((x0 <= x) & (x <= x1) & (y0 <= y) & (y <= y1)))
+        if isinstance(x, np.ndarray) and x.size:
+            x_lo, x_hi, y_lo, y_hi = float(x.min()), float(x.max()), float(y.min()), float(y.max())
+        elif isinstance(x, np.ndarray):
+            return True
+        else:
+            x_lo = x_hi = float(x)
+            y_lo = y_hi = float(y)
+        return x0 <= x_lo and x_hi <= x1 and y0 <= y_lo and y_hi <= y1
+
+    def holds(self, table: np.ndarray) -> bool:
+        """Whether every row's x, y (its first two columns) is inside the box (`inside`, in two reductions)."""
+        return not len(table) or self.spans(*_span(table[:, :2]))
+
+    def spans(self, lo: list[float], hi: list[float]) -> bool:
+        """Whether the box holds the rectangle of corners lo = [x, y] and hi = [x, y]."""
+        x0, x1, y0, y1 = self.box
+        return x0 <= lo[0] and hi[0] <= x1 and y0 <= lo[1] and hi[1] <= y1
+
+
+def _span(table: np.ndarray) -> tuple[list[float], list[float]]:
+    """Each column's least and greatest value (NaN when the column holds one) of a non-empty table."""
+    return table.min(axis=0).tolist(), table.max(axis=0).tolist()
 
 
 def _finite(*values: Any) -> bool:
@@ -117,7 +141,7 @@ class Validator:
     def __init__(self, scenario: Scenario) -> None:
         self.limits = Limits.of(scenario)
         self.ref: int | None = None  # the receiver's tick
-        self.taken: set[tuple[str, str, int, bytes]] = set()
+        self.taken: dict[int, set[tuple[str, str, bytes]]] = {}  # by tick: (sender, kind, digest)
         self._lock = threading.Lock()
         self._checks: dict[type, Callable[[str, Any], str | None]] = {
             Tick: self._tick,
@@ -155,7 +179,8 @@ class Validator:
         if self.ref is None or k > self.ref:
             self.ref = k
             floor = k - self.limits.back - 1
-            self.taken = {t for t in self.taken if t[2] >= floor}
+            for j in [j for j in self.taken if j < floor]:
+                del self.taken[j]
 
     def _window(self, msg: Any, digest: bytes) -> str | None:
         k, kind = msg.k, messages.KINDS[type(msg)]
@@ -165,14 +190,14 @@ class Validator:
         # message under the same (sender, kind, tick) is not a duplicate: were it one, a
         # forgery that came first would shut out the real message; the node's own checks
         # (the simulator's admission, the agents' newest-report rule) decide between them.
-        mark = (msg.sender, kind, k, digest)
-        if mark in self.taken and not isinstance(msg, Tick):
+        mark, taken = (msg.sender, kind, digest), self.taken.get(k)
+        if taken is not None and mark in taken and not isinstance(msg, Tick):
             return "duplicate"
         if self.ref is not None:
             oldest = self.ref if isinstance(msg, Tick) else self.ref - self.limits.back
             if k < oldest:
                 return "stale"
-        self.taken.add(mark)
+        self.taken.setdefault(k, set()).add(mark)
         if isinstance(msg, Tick):
             self._advance(k)
         return None
@@ -203,7 +228,7 @@ class Validator:
         fast = max(abs(x[3]), abs(x[4])) > lim.speed or abs(x[5]) > lim.yaw_rate
         if not lim.inside(x[0], x[1]) or fast or abs(x[6]) > lim.delta or abs(x[8]) > lim.rpm:
             return "range"
-        if not lim.inside(rows[:, 0], rows[:, 1]) or bool(np.any(np.abs(rows[:, 3]) > lim.speed)):
+        if not lim.holds(rows) or bool(np.any(np.abs(rows[:, 3]) > lim.speed)):
             return "range"
         return None
 
@@ -216,7 +241,7 @@ class Validator:
             return "shape"
         if not _finite(msg.t, c):
             return "nonfinite"
-        if not lim.inside(c[:, 0], c[:, 1]) or bool(np.any((c[:, 2] < 0) | (c[:, 2] > lim.radius))):
+        if not lim.holds(c) or bool(np.any((c[:, 2] < 0) | (c[:, 2] > lim.radius))):
             return "range"
         if bool(np.any(np.hypot(c[:, 3], c[:, 4]) > lim.obstacle_speed)):
             return "range"
@@ -245,11 +270,12 @@ class Validator:
         plan = msg.plan
         if not _table(plan, 2) or not 2 <= len(plan) <= lim.plan_points:
             return "shape"
-        if not _finite(plan):
+        lo, hi = _span(plan)  # NaN and inf show in a column's least or greatest value
+        if not all(map(math.isfinite, lo + hi)):
             return "nonfinite"
         if msg.role not in ROLES or not lim.plan_step[0] <= msg.plan_step <= lim.plan_step[1]:
             return "range"
-        if not lim.inside(msg.x, msg.y) or not lim.inside(plan[:, 0], plan[:, 1]):
+        if not lim.inside(msg.x, msg.y) or not lim.spans(lo, hi):
             return "range"
         if abs(msg.speed) > lim.speed or abs(msg.n) > lim.rpm or abs(msg.t - msg.k * lim.interval) > 1e-6 * max(1, abs(msg.k)):
             return "range"

@@ -296,7 +296,7 @@ class ZenohBus(Bus):
 
     def publish_raw(self, key: str, payload: bytes) -> None:
         """Put bytes on key; after `close` a no-op (as a closed `MemoryBus` reaches no one)."""
-        started = time.thread_time()
+        started = self.publishing.start()
         pub = self._publisher(key)
         if pub is None:
             return
@@ -305,7 +305,7 @@ class ZenohBus(Bus):
         except zenoh.ZError:
             if not self._closed:  # closed meanwhile, by another thread: as above
                 raise
-        self.publish_s += time.thread_time() - started
+        self.publishing.stop(started)
 
     # -- subscribing --------------------------------------------------------
 

@@ -97,6 +97,8 @@ BAD = {
     ],
     "nonfinite": [
         (KEYS.report("follower1"), report(plan=np.full((31, 2), np.nan))),
+        (KEYS.report("follower1"), report(plan=np.vstack([np.zeros((30, 2)), [[0.0, np.nan]]]))),  # one NaN, last
+        (KEYS.report("follower1"), report(plan=np.vstack([[[-np.inf, 0.0]], np.zeros((30, 2))]))),  # one -inf, first
         (KEYS.state("leader"), state(x=np.full(9, np.inf))),
         (KEYS.obstacles, obstacles(circles=np.array([[np.nan, 0.0, 1.0, 0.0, 0.0]]))),
         (KEYS.command("leader"), command(target=np.array([np.nan, 0.0]))),
@@ -106,6 +108,9 @@ BAD = {
         (KEYS.command("leader"), command(delta=3.0)),
         (KEYS.state("leader"), state(x=np.array([1e7, 0, 0, 31.6, 0, 0, 0, 0, 900.0]))),
         (KEYS.report("follower1"), report(speed=31.6)),
+        (KEYS.report("follower1"), report(plan=np.vstack([np.zeros((30, 2)), [[0.0, 1e7]]]))),  # one point off the box
+        (KEYS.report("follower1"), report(plan=np.vstack([np.zeros((30, 2)), [[1e308, 1e308]]]))),  # finite, huge
+        (KEYS.report("follower1"), report(x=np.nan)),  # NaN is never inside
         (KEYS.report("follower1"), report(plan_step=5.0)),
         (KEYS.report("follower1"), report(role="admiral")),
         (KEYS.obstacles, obstacles(circles=np.array([[0.0, 0.0, -1.0, 0.0, 0.0]]))),
@@ -233,3 +238,16 @@ def test_a_usable_report_is_used():
     good = report(sender="leader", role="leader", t=3.0, k=3)
     assert pilot.usable(good)
     assert not pilot.usable(replace(good, plan_step=float("nan")))
+
+
+def test_the_cpu_meter_times_one_call_in_every_and_counts_it_that_many_times():
+    from fleet.wire.bus import CpuMeter
+
+    meter = CpuMeter()
+    timed = [meter.start() for _ in range(3 * CpuMeter.EVERY)]
+    assert [i for i, t in enumerate(timed) if t is not None] == [0, CpuMeter.EVERY, 2 * CpuMeter.EVERY]
+    meter.stop(None)  # an untimed call adds nothing
+    assert meter.seconds == 0.0
+    sum(range(200_000))  # CPU between a timed start and its stop
+    meter.stop(timed[0])
+    assert meter.seconds >= CpuMeter.EVERY * 1e-4  # 200k additions take more than 0.1 ms
