@@ -89,6 +89,34 @@ def near_traffic(traffic: list[Peer], position: np.ndarray, reach: float) -> lis
     return [ship for ship in traffic if route.off_route(ship.track, position) <= reach]
 
 
+def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: float) -> list[Peer]:
+    """The peers that could come within `reach` m of `position` (plus their radius) over the
+    horizon; at least one when there are any.
+
+    Exact for the decision: rollouts stay within the vessel's travel of `position`, so with
+    `reach` that travel + d_r + the own radius, a peer dropped here reads more than d_r on
+    every rollout, which the safety term and the pruning cap at d_r anyway. One peer is
+    always kept, since no peer at all reads +inf (`terms.PeerClearance`), not d_r. A peer's
+    positions lie in its track's bounding box, but for the extrapolation past its plan's end
+    (`geometry.resample_track`), which moves it at most its last speed times the time left.
+    At 30 vessels a follower had 29 peers and usually a few within reach: each one costs a
+    resample and its share of the safety kernel.
+    """
+    if len(peers) <= 1:
+        return peers
+    gaps = []
+    for pr in peers:
+        lo, hi = pr.track.min(axis=0), pr.track.max(axis=0)
+        box = float(np.hypot(*np.maximum(np.maximum(lo - position, position - hi), 0.0)))
+        ext = 0.0
+        if len(pr.times) > 1 and pr.times[-1] < horizon:
+            last = (pr.track[-1] - pr.track[-2]) / (pr.times[-1] - pr.times[-2])
+            ext = float(np.hypot(*last)) * (horizon - pr.times[-1])
+        gaps.append(box - ext - pr.radius)
+    near = [pr for pr, gap in zip(peers, gaps, strict=True) if gap <= reach]
+    return near or [peers[int(np.argmin(gaps))]]
+
+
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -142,6 +170,9 @@ def decide(
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
 
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
+    # the travel bound of `relevant` with a fifth to spare, plus the drift's, for `near_peers`
+    travel = 1.2 * reach + 10.0 + (float(np.hypot(*drift)) * c.horizon if drift is not None else 0.0)
+    peers = near_peers(peers, state[:2], travel + c.safety_range + own_radius, c.horizon)
     objective = terms.Objective.of(c, p, traffic=bool(ships))
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if ships:

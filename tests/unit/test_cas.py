@@ -148,3 +148,31 @@ def test_fallback_at_full_speed_close_ahead():
     assert d.fallback
     assert (d.candidates, d.pruned) == (55, 55)
     assert d.do <= 45.0 - 33.51
+
+
+def _peer(name: str, start: tuple[float, float], velocity: tuple[float, float], age: float = 1.0) -> cas.Peer:
+    times = np.arange(31) * 0.5 - age
+    track = np.asarray(start) + np.outer(times + age, velocity)
+    return cas.Peer(name, times, track, 3.51 + C.peer_margin)
+
+
+@pytest.mark.parametrize("c", [C, Controller(peer_range=400.0)], ids=["shipped", "peer_range beyond d_r"])
+def test_peers_out_of_reach_change_nothing_and_are_not_looked_at(c, monkeypatch):
+    """`cas.near_peers`: a decision with every peer and one with only those in reach are the
+    same to the last bit, also where a far peer would read less than d_r (peer_range > d_r)."""
+    near = [_peer("close", (60.0, 40.0), (5.0, -2.0)), _peer("abeam", (0.0, -150.0), (9.0, 0.0))]
+    far = [_peer(f"far{i}", (2000.0 + 300 * i, 1500.0), (-9.0, 0.0)) for i in range(6)]
+    state, last = cruising(3500.0), (0.0, 3500.0)
+    reach = 1.2 * steady_surge(P.max_rpm, P) * c.horizon + 10.0 + c.safety_range + P.length / 2
+    assert [p.id for p in cas.near_peers(near + far, state[:2], reach, c.horizon)] == ["close", "abeam"]
+    # a peer far away now but sailing past the plan's end towards the vessel is kept
+    inbound = _peer("inbound", (900.0, 0.0), (-30.0, 0.0), age=6.0)
+    assert [p.id for p in cas.near_peers(far + [inbound], state[:2], reach, c.horizon)] == ["inbound"]
+    assert [p.id for p in cas.near_peers(far, state[:2], reach, c.horizon)] == ["far0"]  # the nearest stays
+    for peers in (near + far, far):
+        kept = cas.decide(state, last, FAR_AHEAD, NO_OBSTACLES, peers, P, c, 1.0)
+        with monkeypatch.context() as m:
+            m.setattr(cas, "near_peers", lambda peers, *_: peers)  # the decision as before: every peer
+            every = cas.decide(state, last, FAR_AHEAD, NO_OBSTACLES, peers, P, c, 1.0)
+        assert every.command == kept.command and every.terms == kept.terms and every.pruned == kept.pruned
+        assert np.array_equal(every.plan, kept.plan)
