@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,6 +47,29 @@ def _jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     if AVAILABLE:
         return numba.njit(cache=True)(fn)
     return fn
+
+
+def cache_is_warm(kernels: tuple[str, ...] = ("rollout", "min_edge")) -> bool:
+    """Whether numba's cache holds every named kernel, written since this file last changed
+    (True without numba: nothing compiles). Unknown, and so False, when ``NUMBA_CACHE_DIR``
+    moves the cache.
+
+    Dozens of agents that start together on a cold cache each compile the same kernels
+    (2-3.5 s of CPU each): 30 agents on 2 cores took more than the launcher's 60 s start-up
+    wait on a fresh checkout, twice. The launcher asks this first and compiles once itself.
+    """
+    if not AVAILABLE:
+        return True
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return False
+    here = Path(__file__)
+    changed, tag = here.stat().st_mtime, f"py{sys.version_info.major}{sys.version_info.minor}"
+    cached = here.parent / "__pycache__"
+    for name in kernels:
+        index = list(cached.glob(f"{here.stem}.{name}-*.{tag}.nbi"))
+        if not any(i.stat().st_mtime >= changed for i in index):
+            return False
+    return True
 
 
 @_jit

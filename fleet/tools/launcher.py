@@ -127,9 +127,30 @@ def close_memory_run(result: dict, out_dir: Path | None, plan: FaultPlan, failur
 # --- one OS process per node, over Zenoh -------------------------------------------------
 
 
+def startup_budget(vessels: int) -> float:
+    """s a run of this many vessels waits for its nodes to come up: 60, and 2 more per vessel
+    beyond 10 (every agent imports numpy, numba and Zenoh and runs its warm-up decisions:
+    about 1 s of CPU each on a warm cache, which 30 agents share two cores for)."""
+    return 60.0 + 2.0 * max(0, vessels - 10)
+
+
+def warm_kernels(scenario: Scenario) -> None:
+    """On a cold numba cache, compile the decision's kernels once, here, before the agents
+    start (`fleet.core.kernels.cache_is_warm`); they then load them from the cache."""
+    from fleet.core import kernels
+
+    if kernels.cache_is_warm():
+        return
+    from vessel_agent import pilot
+
+    started, v = time.monotonic(), scenario.vessels[0]
+    agent_node.warm_up(pilot.Pilot.from_scenario(scenario, v.id), scenario, v.id)
+    log.info("compiled the decision kernels once (cold numba cache) in %.1f s", time.monotonic() - started)
+
+
 def plan_children(
     scenario_path: Path, run_name: str, out_dir: Path, port: int, realtime: float | None, meta: dict, topology: str = "peer",
-    certs: Path | None = None, vessels: Sequence[str] = (),
+    certs: Path | None = None, vessels: Sequence[str] = (), startup_timeout: float = 60.0,
 ) -> tuple[list[Child], dict[str, list[str]]]:
     """The processes of a run on this machine, and every node's ``--run`` and bus options by node name.
 
@@ -145,6 +166,7 @@ def plan_children(
     topo = topologies.parse(topology)
     endpoint = f"tls/localhost:{port}" if certs is not None else f"tcp/127.0.0.1:{port}"
     sim_args = ["--scenario", str(scenario_path), "--out", str(out_dir), "--run", run_name, "--meta", json.dumps(meta)]
+    sim_args += ["--startup-timeout", f"{startup_timeout:g}"]
     nodes = [*topologies.CORE_NODES, *(f"vessel-agent:{v}" for v in vessels)]
     children: list[Child] = []
     if topo.routers:
@@ -179,7 +201,7 @@ def run_zenoh(
     realtime: float | None = None,
     viz: str = "none",
     run_name: str | None = None,
-    startup_timeout: float = 60.0,
+    startup_timeout: float | None = None,
     extra_children: list[Child] | None = None,
     topology: str = "peer",
     certs: Path | None = None,
@@ -188,6 +210,9 @@ def run_zenoh(
 
     certs: a `fleet certs` directory: a secure run (`fleet.tools.security.plan`), every
     node a TLS client of the router, which enforces the ACL; None: plain TCP.
+
+    startup_timeout: s to wait for every node's token (None: `startup_budget`). On a cold
+    numba cache the kernels are compiled here once first (`warm_kernels`).
 
     Waits for the nodes on their liveliness tokens; stops every child on completion, on
     Ctrl-C, and when the simulator, the obstacle generator or any node crashes (a non-zero
@@ -206,7 +231,9 @@ def run_zenoh(
         topology = "router"
     meta = {"bus": "zenoh", "clock": "realtime" if realtime else "lockstep", "topology": topology}
     vessels = [v.id for v in scenario.vessels]
-    children, node_args = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs, vessels)
+    startup_timeout = startup_budget(len(vessels)) if startup_timeout is None else startup_timeout
+    warm_kernels(scenario)
+    children, node_args = plan_children(scenario_file, name, out_dir, port, realtime, meta, topology, certs, vessels, startup_timeout)
     agent_args = {v: ["--id", v, *node_args[f"vessel-agent:{v}"]] + (["--realtime"] if realtime else []) for v in vessels}
     children += [Child(f"vessel-agent:{v.id}", node_argv("vessel_agent.main", *agent_args[v.id])) for v in scenario.vessels]
     children += extra_children or []
