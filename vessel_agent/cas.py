@@ -104,15 +104,19 @@ def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: f
     """
     if len(peers) <= 1:
         return peers
-    gaps = []
-    for pr in peers:
-        lo, hi = pr.track.min(axis=0), pr.track.max(axis=0)
-        box = float(np.hypot(*np.maximum(np.maximum(lo - position, position - hi), 0.0)))
-        ext = 0.0
-        if len(pr.times) > 1 and pr.times[-1] < horizon:
-            last = (pr.track[-1] - pr.track[-2]) / (pr.times[-1] - pr.times[-2])
-            ext = float(np.hypot(*last)) * (horizon - pr.times[-1])
-        gaps.append(box - ext - pr.radius)
+    gaps = np.empty(len(peers))
+    by_length: dict[int, list[int]] = {}
+    for i, pr in enumerate(peers):
+        by_length.setdefault(len(pr.times), []).append(i)
+    for length, idx in by_length.items():  # one batch in a steady run: every plan has J points
+        tracks = np.stack([peers[i].track for i in idx])  # (B, J, 2)
+        box = np.maximum(np.maximum(tracks.min(axis=1) - position, position - tracks.max(axis=1)), 0.0)
+        gap = np.hypot(box[:, 0], box[:, 1]) - np.array([peers[i].radius for i in idx])
+        if length > 1:
+            times = np.stack([peers[i].times for i in idx])  # (B, J)
+            speed = np.hypot(*(tracks[:, -1] - tracks[:, -2]).T) / (times[:, -1] - times[:, -2])
+            gap -= speed * np.maximum(horizon - times[:, -1], 0.0)
+        gaps[idx] = gap
     near = [pr for pr, gap in zip(peers, gaps, strict=True) if gap <= reach]
     return near or [peers[int(np.argmin(gaps))]]
 
