@@ -31,6 +31,7 @@ test: install
 
 bench: install
 	$(BIN)/python benchmarks/decision.py
+	$(BIN)/python benchmarks/codec.py
 	$(BIN)/python benchmarks/runtime.py
 	$(BIN)/python benchmarks/scale.py
 	$(BIN)/python benchmarks/formation.py
