@@ -89,6 +89,12 @@ def near_traffic(traffic: list[Peer], position: np.ndarray, reach: float) -> lis
     return [ship for ship in traffic if route.off_route(ship.track, position) <= reach]
 
 
+def travel(reach: float, drift: np.ndarray | None, horizon: float) -> float:
+    """How far a rollout can end from where it starts, m, for `near_peers`: the vessel's own
+    reach over the horizon with a fifth and 10 m to spare, plus the drift's."""
+    return 1.2 * reach + 10.0 + (float(np.hypot(*drift)) * horizon if drift is not None else 0.0)
+
+
 def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: float) -> list[Peer]:
     """The peers that could come within `reach` m of `position` (plus their radius) over the
     horizon; at least one when there are any.
@@ -174,9 +180,7 @@ def decide(
         aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
 
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
-    # the travel bound of `relevant` with a fifth to spare, plus the drift's, for `near_peers`
-    travel = 1.2 * reach + 10.0 + (float(np.hypot(*drift)) * c.horizon if drift is not None else 0.0)
-    peers = near_peers(peers, state[:2], travel + c.safety_range + own_radius, c.horizon)
+    peers = near_peers(peers, state[:2], travel(reach, drift, c.horizon) + c.safety_range + own_radius, c.horizon)
     objective = terms.Objective.of(c, p, traffic=bool(ships))
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if ships:
