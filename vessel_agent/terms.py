@@ -59,6 +59,7 @@ class Context:
     drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
     traffic: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (S+1, R, 2) other formations' vessels
     traffic_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) m, hull plus `peer_margin`
+    fixed: np.ndarray | None = None  # (M,) bool: which obstacles are fixed circles (for `ObstacleClearance.fixed_reach`)
 
 
 class Source(Protocol):
@@ -82,13 +83,25 @@ class Term(Protocol):
 @dataclass(frozen=True)
 class ObstacleClearance:
     """do over the detected obstacles: the least edge distance along each rollout, capped
-    at d_r (eq. 8). Context -> (K,) m; f2 reads it as it is."""
+    at d_r (eq. 8). Context -> (K,) m; f2 reads it as it is.
+
+    fixed_reach (not in the paper; whoever leads on its route, `route_clearance`): the fixed
+    circles are counted only up to this, the movers still up to d_r. The route already chose
+    the passage, with the room a formation needs; counted to d_r, a passage between circles
+    scores worse than the open water beside it, and the leader turns off its route for it
+    (and round). Above the stop distance, so the pruning of eq. 9 is unchanged.
+    """
 
     name: ClassVar[str] = "obstacles"
     d_r: float
+    fixed_reach: float | None = None
 
     def measure(self, ctx: Context) -> np.ndarray:
-        return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, self.d_r, ctx.own_radius)
+        if self.fixed_reach is None or ctx.fixed is None or self.fixed_reach >= self.d_r:
+            return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, self.d_r, ctx.own_radius)
+        f = ctx.fixed
+        fixed = cost.safety(ctx.rollouts, ctx.obstacles[:, f], ctx.obstacle_radii[f], self.fixed_reach, ctx.own_radius)
+        return np.minimum(fixed, cost.safety(ctx.rollouts, ctx.obstacles[:, ~f], ctx.obstacle_radii[~f], self.d_r, ctx.own_radius))
 
     def read(self, gap: np.ndarray) -> np.ndarray:
         return gap
@@ -239,10 +252,12 @@ class Objective:
     weights: Weights
 
     @classmethod
-    def of(cls, c: Controller, p: VesselModel, traffic: bool = False) -> Objective:
+    def of(cls, c: Controller, p: VesselModel, traffic: bool = False, on_route: bool = False) -> Objective:
         """The paper's objective with this project's readings, from the controller and the hull;
-        `traffic`: other formations' vessels are within reach (`TrafficClearance`)."""
-        sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
+        `traffic`: other formations' vessels are within reach (`TrafficClearance`); `on_route`:
+        whoever leads steers along its route (`ObstacleClearance.fixed_reach`)."""
+        obstacles = ObstacleClearance(c.safety_range, c.route_clearance if on_route else None)
+        sources: tuple[Source, ...] = (obstacles, PeerClearance(c.safety_range, c.peer_range))
         if traffic:
             sources += (TrafficClearance(c.safety_range),)
         terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
