@@ -134,8 +134,8 @@ def decide(
     formations at their predicted tracks (`vessel_agent.groups`), avoided at the full d_r
     like moving obstacles (None or empty: one formation, the paper's J bit for bit);
     on_route: whoever leads steers along its route, so f1's aim lies `route_aim_reach`
-    rollout reaches away at least (`cost.far_aim`) and f2 counts fixed circles only to
-    `route_clearance`. One rollout of the K candidates is scored by every `terms.Objective` term.
+    rollout reaches away at least (`cost.far_aim`) and, among fixed circles alone, f2 is
+    capped at `route_clearance`. One rollout of the K candidates is scored by every `terms.Objective` term.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
     if reference is not None:
@@ -153,9 +153,9 @@ def decide(
     near = relevant(obstacles, state[:2], reach, c.safety_range)
     aim = f1_aim(state, target, near, own_radius, c, reach, detour, on_route)
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
-    objective = terms.Objective.of(c, p, traffic=bool(ships), on_route=on_route)
-    fixed = (near[:, 3] == 0.0) & (near[:, 4] == 0.0) if on_route and len(near) else None
-    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift, fixed=fixed)
+    calm = on_route and not ships and not peers and not np.any(near[:, 3:5] != 0.0)  # fixed circles alone within reach
+    objective = terms.Objective.of(c, p, traffic=bool(ships), calm=calm)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if ships:
         ctx = replace(ctx, **dict(zip(("traffic", "traffic_radii"), peer_tracks(ships, times), strict=True)))
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)

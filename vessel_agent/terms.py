@@ -59,7 +59,6 @@ class Context:
     drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
     traffic: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (S+1, R, 2) other formations' vessels
     traffic_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) m, hull plus `peer_margin`
-    fixed: np.ndarray | None = None  # (M,) bool: which obstacles are fixed circles (for `ObstacleClearance.fixed_reach`)
 
 
 class Source(Protocol):
@@ -85,23 +84,22 @@ class ObstacleClearance:
     """do over the detected obstacles: the least edge distance along each rollout, capped
     at d_r (eq. 8). Context -> (K,) m; f2 reads it as it is.
 
-    fixed_reach (not in the paper; whoever leads on its route, `route_clearance`): the fixed
-    circles are counted only up to this, the movers still up to d_r. The route already chose
-    the passage, with the room a formation needs; counted to d_r, a passage between circles
+    reach (not in the paper; whoever leads on its route among fixed circles alone,
+    `route_clearance`): do is capped there instead of at d_r. The route already chose the
+    passage, with the room a formation needs; counted to d_r, a passage between circles
     scores worse than the open water beside it, and the leader turns off its route for it
-    (and round). Above the stop distance, so the pruning of eq. 9 is unchanged.
+    (and round). Only with nothing else within reach (no mover, no peer, no traffic): f2 is
+    a least distance, and a cap on it would hide a mover until it is that close. Above the
+    stop distance, so the pruning of eq. 9 is unchanged.
     """
 
     name: ClassVar[str] = "obstacles"
     d_r: float
-    fixed_reach: float | None = None
+    reach: float | None = None
 
     def measure(self, ctx: Context) -> np.ndarray:
-        if self.fixed_reach is None or ctx.fixed is None or self.fixed_reach >= self.d_r:
-            return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, self.d_r, ctx.own_radius)
-        f = ctx.fixed
-        fixed = cost.safety(ctx.rollouts, ctx.obstacles[:, f], ctx.obstacle_radii[f], self.fixed_reach, ctx.own_radius)
-        return np.minimum(fixed, cost.safety(ctx.rollouts, ctx.obstacles[:, ~f], ctx.obstacle_radii[~f], self.d_r, ctx.own_radius))
+        cap = self.d_r if self.reach is None else min(self.reach, self.d_r)
+        return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, cap, ctx.own_radius)
 
     def read(self, gap: np.ndarray) -> np.ndarray:
         return gap
@@ -252,11 +250,11 @@ class Objective:
     weights: Weights
 
     @classmethod
-    def of(cls, c: Controller, p: VesselModel, traffic: bool = False, on_route: bool = False) -> Objective:
+    def of(cls, c: Controller, p: VesselModel, traffic: bool = False, calm: bool = False) -> Objective:
         """The paper's objective with this project's readings, from the controller and the hull;
-        `traffic`: other formations' vessels are within reach (`TrafficClearance`); `on_route`:
-        whoever leads steers along its route (`ObstacleClearance.fixed_reach`)."""
-        obstacles = ObstacleClearance(c.safety_range, c.route_clearance if on_route else None)
+        `traffic`: other formations' vessels are within reach (`TrafficClearance`); `calm`:
+        whoever leads steers along its route among fixed circles alone (`ObstacleClearance.reach`)."""
+        obstacles = ObstacleClearance(c.safety_range, c.route_clearance if calm else None)
         sources: tuple[Source, ...] = (obstacles, PeerClearance(c.safety_range, c.peer_range))
         if traffic:
             sources += (TrafficClearance(c.safety_range),)

@@ -133,8 +133,8 @@ class Controller:
     # whoever leads on its route: f1's aim lies at least this many rollout reaches away along
     # its bearing (0: where it is; `vessel_agent.cost.far_aim`)
     route_aim_reach: float = 2.0
-    # m: whoever leads on its route reads a fixed circle's clearance in f2 only up to this
-    # (the route's roomy clearance); safety_range or more: the paper's f2
+    # m: whoever leads on its route, with fixed circles alone within reach, caps f2 at this
+    # (the route's roomy clearance) instead of d_r; safety_range or more: the paper's f2
     route_clearance: float = 60.0
     colregs: Colregs = field(default_factory=Colregs)
     estimate_current: bool = False  # each vessel estimates its drift from its own motion and adds it to its rollouts

@@ -1,6 +1,6 @@
 """Whoever leads on its route: f1's aim far enough away (`vessel_agent.cost.far_aim`,
-`controller.route_aim_reach`) and fixed circles read in f2 only to the route's room
-(`terms.ObstacleClearance.fixed_reach`, `controller.route_clearance`)."""
+`controller.route_aim_reach`) and, among fixed circles alone, f2 capped at the route's room
+(`terms.ObstacleClearance.reach`, `controller.route_clearance`)."""
 
 from pathlib import Path
 
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from fleet.config import scenario as scenario_io
-from fleet.core.model import X, Y
+from fleet.core.model import X
+from fleet.core.params import Controller, VesselModel
 from fleet.tools.launcher import run_memory
 from vessel_agent import cost, terms
 
@@ -23,16 +24,16 @@ def test_a_near_aim_is_moved_out_along_its_bearing_and_a_far_one_is_kept() -> No
     assert np.allclose(cost.far_aim(here, here, 300.0), here)  # no bearing: as it is
 
 
-def test_fixed_circles_count_only_to_their_reach_and_movers_to_d_r() -> None:
+def test_do_is_capped_at_its_reach_and_only_among_fixed_circles_alone() -> None:
     traj = np.zeros((2, 3, 9))
-    traj[0, :, X] = [0.0, 0.0, 0.0]  # stays 100 m from the fixed circle's edge
-    traj[1, :, X] = [0.0, 40.0, 60.0]  # closes to 40 m of it
-    circles = np.array([[[160.0, 0.0], [0.0, 500.0]]] * 3)  # (S+1, M, 2): a fixed circle, a far mover
-    ctx = terms.Context(traj, np.zeros((2, 2)), np.arange(3.0), circles, np.array([0.0, 10.0]), np.zeros((3, 0, 2)), np.zeros(0), np.zeros(2), 0.0, fixed=np.array([True, False]))
+    traj[1, :, X] = [0.0, 40.0, 60.0]  # closes to 100 m of the circle's edge; the other stays 160 m off
+    circle = np.array([[[160.0, 0.0]]] * 3)  # (S+1, M, 2)
+    ctx = terms.Context(traj, np.zeros((2, 2)), np.arange(3.0), circle, np.zeros(1), np.zeros((3, 0, 2)), np.zeros(0), np.zeros(2), 0.0)
     assert terms.ObstacleClearance(200.0).measure(ctx).tolist() == [160.0, 100.0]  # the paper's do
     assert terms.ObstacleClearance(200.0, 60.0).measure(ctx).tolist() == [60.0, 60.0]  # both roomy enough
-    ctx.rollouts[1, :, Y] = 480.0  # the second now nears the mover too: still up to d_r
-    assert terms.ObstacleClearance(200.0, 60.0).measure(ctx).tolist() == [60.0, 10.0]
+    c = Controller()
+    assert terms.Objective.of(c, VesselModel(), calm=True).sources[0].reach == c.route_clearance
+    assert terms.Objective.of(c, VesselModel()).sources[0].reach is None
 
 
 @pytest.mark.parametrize("seed", [37, 54, 86, 99])
