@@ -127,19 +127,6 @@ def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: f
     return near or [peers[int(np.argmin(gaps))]]
 
 
-def f1_aim(state: np.ndarray, target: np.ndarray, near: np.ndarray, own_radius: float, c: Controller, reach: float, detour: bool, on_route: bool) -> np.ndarray:
-    """The point f1 steers for: the target, past a circle that blocks it (`detour`,
-    `cost.waypoint`), and at least `route_aim_reach` reaches away (`on_route`, `cost.far_aim`)."""
-    aim = np.asarray(target, dtype=float)
-    if detour and len(near):
-        still = near[(near[:, 3] == 0.0) & (near[:, 4] == 0.0)]
-        heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
-        aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
-    if on_route and c.route_aim_reach > 0.0:
-        aim = cost.far_aim(state[:2], aim, c.route_aim_reach * reach)
-    return aim
-
-
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -156,7 +143,6 @@ def decide(
     rudder_bias: float = 0.0,
     targets: tuple[np.ndarray, tuple[colregs.Encounter, ...]] | None = None,
     traffic: list[Peer] | None = None,
-    on_route: bool = False,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -170,10 +156,8 @@ def decide(
     ships (T, 5) and the vessel's memory of each, for the COLREGs term (None: the moving
     obstacles within reach, each judged as it is now); traffic: the vessels of other
     formations at their predicted tracks (`vessel_agent.groups`), avoided at the full d_r
-    like moving obstacles (None or empty: one formation, the paper's J bit for bit);
-    on_route: whoever leads steers along its route, so f1's aim lies `route_aim_reach`
-    rollout reaches away at least (`cost.far_aim`) and, among fixed circles alone, f2 is
-    capped at `route_clearance`. One rollout of the K candidates is scored by every `terms.Objective` term.
+    like moving obstacles (None or empty: one formation, the paper's J bit for bit). One
+    rollout of the K candidates is scored by every term of `terms.Objective`.
     """
     cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
     if reference is not None:
@@ -189,11 +173,15 @@ def decide(
     own_radius = p.length / 2.0
     reach = max(steady_surge(p.max_rpm, p), float(np.hypot(state[3], state[4]))) * c.horizon
     near = relevant(obstacles, state[:2], reach, c.safety_range)
-    aim = f1_aim(state, target, near, own_radius, c, reach, detour, on_route)
+    aim = np.asarray(target, dtype=float)
+    if detour and len(near):
+        still = near[(near[:, 3] == 0.0) & (near[:, 4] == 0.0)]
+        heading = float(state[2] + np.arctan2(state[4], max(state[3], 1e-9)))
+        aim = cost.waypoint(state[:2], aim, still[:, :3], own_radius + c.detour_margin, heading, c.safety_range)
+
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
     peers = near_peers(peers, state[:2], travel(reach, drift, c.horizon) + c.safety_range + own_radius, c.horizon)
-    calm = on_route and not ships and not peers and not np.any(near[:, 3:5] != 0.0)  # fixed circles alone within reach
-    objective = terms.Objective.of(c, p, traffic=bool(ships), calm=calm)
+    objective = terms.Objective.of(c, p, traffic=bool(ships))
     ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
     if ships:
         ctx = replace(ctx, **dict(zip(("traffic", "traffic_radii"), peer_tracks(ships, times), strict=True)))

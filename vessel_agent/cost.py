@@ -157,25 +157,6 @@ def choose(j: np.ndarray, keep: np.ndarray, do: np.ndarray, speed: np.ndarray) -
     return int(best[np.argmin(speed[best])]), True
 
 
-def far_aim(position: np.ndarray, aim: np.ndarray, distance: float) -> np.ndarray:
-    """`aim` moved out along its bearing from `position` until it is at least `distance` m
-    away: (2,), (2,) -> (2,) (not in the paper).
-
-    f1 measures the angle from each rollout's course at its end to the bearing of the aim
-    from there. The paper's aim is the goal, far away, so f1 rewards heading its way. A near
-    aim (a route leg's end, a tangent past a circle, tens of metres off) lies behind the ends
-    of the rollouts that sail past it, and f1 then rewards the candidates that turn round
-    for it: a vessel whose held turn is the wrong way for a new aim (a replanned route) keeps
-    turning, through a loop. Put two reaches away, the aim is within 30 deg of its bearing
-    from every rollout's end.
-    """
-    gap = np.asarray(aim, dtype=float) - position
-    length = float(np.hypot(gap[0], gap[1]))
-    if length < 1e-6 or length >= distance:
-        return np.asarray(aim, dtype=float)
-    return position + gap * (distance / length)
-
-
 def waypoint(position: np.ndarray, target: np.ndarray, circles: np.ndarray, inflate: float, course: float, reach: float) -> np.ndarray:
     """The point to steer for: the target, or a tangent past the first circle that blocks it.
 

@@ -343,8 +343,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         aim = target if steer is None else steer
         if ships is not None and reference is not None:  # a follower keeps a stand-on vessel's course and speed
             aim, reference = colregs.hold(ships, snap.state, p.length / 2.0, c.colregs, c.horizon, aim, reference)
-        on_route = steer is not None  # whoever leads, on its route (`cas.decide`)
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, on_route)
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic)
     out = Output(
         command=decision.command,
         plan=decision.plan,

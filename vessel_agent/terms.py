@@ -82,24 +82,13 @@ class Term(Protocol):
 @dataclass(frozen=True)
 class ObstacleClearance:
     """do over the detected obstacles: the least edge distance along each rollout, capped
-    at d_r (eq. 8). Context -> (K,) m; f2 reads it as it is.
-
-    reach (not in the paper; whoever leads on its route among fixed circles alone,
-    `route_clearance`): do is capped there instead of at d_r. The route already chose the
-    passage, with the room a formation needs; counted to d_r, a passage between circles
-    scores worse than the open water beside it, and the leader turns off its route for it
-    (and round). Only with nothing else within reach (no mover, no peer, no traffic): f2 is
-    a least distance, and a cap on it would hide a mover until it is that close. Above the
-    stop distance, so the pruning of eq. 9 is unchanged.
-    """
+    at d_r (eq. 8). Context -> (K,) m; f2 reads it as it is."""
 
     name: ClassVar[str] = "obstacles"
     d_r: float
-    reach: float | None = None
 
     def measure(self, ctx: Context) -> np.ndarray:
-        cap = self.d_r if self.reach is None else min(self.reach, self.d_r)
-        return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, cap, ctx.own_radius)
+        return cost.safety(ctx.rollouts, ctx.obstacles, ctx.obstacle_radii, self.d_r, ctx.own_radius)
 
     def read(self, gap: np.ndarray) -> np.ndarray:
         return gap
@@ -250,12 +239,10 @@ class Objective:
     weights: Weights
 
     @classmethod
-    def of(cls, c: Controller, p: VesselModel, traffic: bool = False, calm: bool = False) -> Objective:
+    def of(cls, c: Controller, p: VesselModel, traffic: bool = False) -> Objective:
         """The paper's objective with this project's readings, from the controller and the hull;
-        `traffic`: other formations' vessels are within reach (`TrafficClearance`); `calm`:
-        whoever leads steers along its route among fixed circles alone (`ObstacleClearance.reach`)."""
-        obstacles = ObstacleClearance(c.safety_range, c.route_clearance if calm else None)
-        sources: tuple[Source, ...] = (obstacles, PeerClearance(c.safety_range, c.peer_range))
+        `traffic`: other formations' vessels are within reach (`TrafficClearance`)."""
+        sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
         if traffic:
             sources += (TrafficClearance(c.safety_range),)
         terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))

@@ -182,8 +182,6 @@ RULES: dict[type, dict[str, Rule]] = {
         "wait_budget": number(NON_NEGATIVE),
         "route": FLAG,
         "route_lookahead": number(POSITIVE),
-        "route_aim_reach": number(NON_NEGATIVE),
-        "route_clearance": number(POSITIVE),
         "change_rate": number(POSITIVE),
         "change_stagger": number(NON_NEGATIVE),
         "change_ahead": number(POSITIVE),

@@ -130,12 +130,6 @@ class Controller:
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
     route: bool = True  # whoever leads steers along a route planned round the circles it knows
     route_lookahead: float = 150.0  # m along the route ahead of the leader that its f1 aims at
-    # whoever leads on its route: f1's aim lies at least this many rollout reaches away along
-    # its bearing (0: where it is; `vessel_agent.cost.far_aim`)
-    route_aim_reach: float = 2.0
-    # m: whoever leads on its route, with fixed circles alone within reach, caps f2 at this
-    # (the route's roomy clearance) instead of d_r; safety_range or more: the paper's f2
-    route_clearance: float = 60.0
     colregs: Colregs = field(default_factory=Colregs)
     estimate_current: bool = False  # each vessel estimates its drift from its own motion and adds it to its rollouts
     estimate_time: float = 20.0  # s: the time constant of that estimate's low-pass filter

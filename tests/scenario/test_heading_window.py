@@ -55,11 +55,8 @@ def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
     window, turns 701 deg one way over the run: 1 loop, E_open 45.7 m (measured). With it,
     it crosses over in an S."""
     results = {}
-    # the leader as it was when this was measured (`test_route_aim.OFF`): off, the loop
-    # comes from the window alone, not from where the leader went
-    leader = {90: [], 180: ["controller.route_aim_reach=0", "controller.route_clearance=200"]}
     for width in (90, 180):
-        sc = scenario_io.load(TEST_ONE, ["run.seed=29", f"controller.heading_window_deg={width}", *leader[width]])
+        sc = scenario_io.load(TEST_ONE, ["run.seed=29", f"controller.heading_window_deg={width}"])
         results[width] = run_memory(sc, tmp_path / str(width))
     on, off = results[90], results[180]
     assert on["collisions"] == [] and all(v["reached_goal"] for v in on["vessels"].values())
