@@ -93,20 +93,10 @@ class Limits:
             back=math.ceil(c.horizon / run.control_interval) + 2,
         )
 
-    def inside(self, x: Any, y: Any) -> bool:
-        """Whether positions (scalars or arrays; an empty array is inside) are all inside the box.
-
-        Cheap on purpose (every receiver asks it of every report): an array by its least and
-        greatest value, a scalar by plain comparison; NaN is never inside."""
-        x0, x1, y0, y1 = self.box
-        if isinstance(x, np.ndarray) and x.size:
-            x_lo, x_hi, y_lo, y_hi = float(x.min()), float(x.max()), float(y.min()), float(y.max())
-        elif isinstance(x, np.ndarray):
-            return True
-        else:
-            x_lo = x_hi = float(x)
-            y_lo = y_hi = float(y)
-        return x0 <= x_lo and x_hi <= x1 and y0 <= y_lo and y_hi <= y1
+    def inside(self, x: float, y: float) -> bool:
+        """Whether one position is inside the box (NaN never is); a table's rows: `holds`."""
+        here = [float(x), float(y)]
+        return self.spans(here, here)
 
     def holds(self, table: np.ndarray) -> bool:
         """Whether every row's x, y (its first two columns) is inside the box (`inside`, in two reductions)."""
