@@ -26,8 +26,17 @@ run: install
 images: install
 	scripts/make-images
 
+# Two passes: the tests that are not paced by the wall clock (the in-memory bus, lockstep
+# runs, units, properties) on one pytest-xdist worker per core, then tests/integration
+# (realtime pacing, cuts timed in seconds, containers, viewers) alone, so that load from
+# the first never shifts the second. Both passes always run; either failing fails the target.
+TEST_WORKERS ?= auto
 test: install
-	$(BIN)/python -m pytest --durations=15 $(PYTEST_ARGS)
+	@status=0; \
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=10 $(PYTEST_ARGS) \
+	    --ignore=tests/integration tests || status=1; \
+	$(BIN)/python -m pytest --durations=15 $(PYTEST_ARGS) tests/integration || status=1; \
+	exit $$status
 
 bench: install
 	$(BIN)/python benchmarks/decision.py

@@ -64,13 +64,14 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
     return states, obstacles, peers
 
 
-def worker(step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False) -> dict:
+def worker(step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False, unwind: bool = False) -> dict:
     """Time decisions at one prediction step in this process; return the numbers.
 
     follower: a follower's decision instead ("track"): a slot track for f5, which also adds
     the slower held thrust levels, from 4000 r/min: 55 of eq. 5-7 (the top of the thrust axis) plus 33 slower, 88 candidates.
     colregs: the COLREGs term on (weight 1), with a target ship head-on 400 m ahead at 8 m/s
-    besides the 3 movers (which are target ships too)."""
+    besides the 3 movers (which are target ships too). unwind: a follower deep in a one-way
+    turn (`vessel_agent.turning`), every rudder step also weighed as a ramp."""
     t_start = time.perf_counter()
     import numpy as np
 
@@ -93,20 +94,20 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
     ref = np.c_[np.linspace(0.0, 9.5 * c.horizon, steps + 1), np.full(steps + 1, 20.0)] if follower else None
 
     t0 = time.perf_counter()
-    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref)
+    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
     t_first = time.perf_counter() - t0
     t1 = time.perf_counter()
-    decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref)
+    decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
     t_second = time.perf_counter() - t1
 
     for i in range(warmup):
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
     samples = np.empty(decisions)
     cpu = np.empty(decisions)  # this thread's CPU time: what the decision costs without preemption
     for i in range(decisions):
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
         samples[i] = time.perf_counter() - t0
         cpu[i] = time.thread_time() - c0
 
@@ -117,7 +118,7 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
         coarse = rollout(x0, cmds, p, c.horizon, step)[:, -1]
         error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
     return {
-        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else ""),
+        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else "") + (f", unwinding: {first.candidates} candidates" if unwind else ""),
         "step": step,
         "candidates": first.candidates,
         "median_ms": float(np.median(samples)) * 1e3,
@@ -132,14 +133,16 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
     }
 
 
-def spawn(step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False, colregs: bool = False) -> dict:
+def spawn(
+    step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False, colregs: bool = False, unwind: bool = False
+) -> dict:
     """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
     env.pop("FLEET_NO_NUMBA", None)
     if not numba:
         env["FLEET_NO_NUMBA"] = "1"
     cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
-    cmd += (["--follower"] if follower else []) + (["--colregs"] if colregs else [])
+    cmd += (["--follower"] if follower else []) + (["--colregs"] if colregs else []) + (["--unwind"] if unwind else [])
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -158,6 +161,7 @@ def main(decisions: int, warmup: int) -> int:
             rows += [warm, plain, spawn(step, True, decisions, warmup, step_cache, True), spawn(step, False, decisions, warmup, step_cache, True)]
             if step == STEPS[0]:
                 rows.append(spawn(step, True, decisions, warmup, step_cache, colregs=True))
+                rows.append(spawn(step, True, decisions, warmup, step_cache, True, unwind=True))
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
     print(
@@ -190,9 +194,10 @@ if __name__ == "__main__":
     parser.add_argument("--worker", type=float, default=None, help=argparse.SUPPRESS)
     parser.add_argument("--follower", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--colregs", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--unwind", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
         os.sched_setaffinity(0, {0})
-        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs)))
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs, args.unwind)))
         sys.exit(0)
     sys.exit(main(args.decisions, args.warmup))

@@ -1,5 +1,14 @@
-"""Scenario runs shared by the outcome tests: each scenario runs once per session."""
+"""Scenario runs shared by the outcome tests: each scenario runs once per session.
 
+Under pytest-xdist (`make test` runs the tests the wall clock does not pace on one worker per
+core) the workers share one cache on disk: the first to ask for a run makes it under a file lock,
+the others wait on that lock and read its metrics.json (fleet-30 runs once, not per worker).
+"""
+
+import fcntl
+import hashlib
+import json
+import os
 from pathlib import Path
 
 import pytest
@@ -23,12 +32,23 @@ def run_scenario(tmp_path_factory):
     """Run a shipped scenario over the in-memory bus (cached): (metrics, run directory).
     `name` may name a subfolder's scenario (`"untuned/head-on-traffic"`)."""
 
+    base = tmp_path_factory.getbasetemp()
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "scenario-runs"
+    shared.mkdir(exist_ok=True)
+
     def run(name: str, *overrides: str) -> tuple[dict, Path]:
         key = (name, overrides)
         if key not in _CACHE:
-            sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides)
-            out = tmp_path_factory.mktemp(name.replace("/", "-"))
-            _CACHE[key] = (run_memory(sc, out), out)
+            digest = hashlib.sha256(json.dumps(key).encode()).hexdigest()[:12]
+            out = shared / f"{name.replace('/', '-')}-{digest}"
+            with open(shared / f"{out.name}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)  # held while another worker makes this run
+                done = out / "metrics.json"
+                if not (out / ".complete").exists():
+                    sc = scenario_io.load(ROOT / "scenarios" / f"{name}.toml", overrides)
+                    run_memory(sc, out)
+                    (out / ".complete").touch()
+                _CACHE[key] = (json.loads(done.read_text()), out)
         return _CACHE[key]
 
     return run

@@ -127,6 +127,39 @@ def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: f
     return near or [peers[int(np.argmin(gaps))]]
 
 
+def predict(state: np.ndarray, cmds: np.ndarray, p: VesselModel, c: Controller, interval: float, ramp_from: float | None, rudder_bias: float) -> np.ndarray:
+    """The rollouts of candidates held (ramp_from None) or ramped from the last rudder command
+    (`fleet.core.model.steering_ramp`): (K, S+1, 9)."""
+    if rudder_bias == 0.0:
+        return rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)
+    return drift_estimate.biased_rollout(state, cmds, p, c, ramp_from, interval, rudder_bias)
+
+
+def rollouts(
+    state: np.ndarray,
+    last: tuple[float, float],
+    p: VesselModel,
+    c: Controller,
+    interval: float,
+    n_max: float | None,
+    slower: bool,
+    rudder_bias: float,
+    unwind: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The control set (K, 2) and its rollouts (K, S+1, 9): eq. 5-7's grid, with the slower
+    thrust levels (`slower`: a follower tracking its slot) and, with `unwind`, every rudder
+    step again as a ramp that keeps its rate (see `decide`)."""
+    grid = control_set.candidates(last[0], last[1], p, c, interval, n_max)
+    cmds = np.concatenate([grid, control_set.slower(last[0], last[1], p, c, interval, c.speed_levels)]) if slower else grid
+    ramp_from = last[0] if c.steering == "ramp" else None
+    traj = predict(state, cmds, p, c, interval, ramp_from, rudder_bias)
+    if unwind and ramp_from is None:
+        ramps = grid[grid[:, 0] != last[0]]  # the grid's rudder steps again; a zero step ramps nowhere: it is held already
+        cmds = np.concatenate([cmds, ramps])
+        traj = np.concatenate([traj, predict(state, ramps, p, c, interval, last[0], rudder_bias)])
+    return cmds, traj
+
+
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -143,6 +176,7 @@ def decide(
     rudder_bias: float = 0.0,
     targets: tuple[np.ndarray, tuple[colregs.Encounter, ...]] | None = None,
     traffic: list[Peer] | None = None,
+    unwind: bool = False,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -156,17 +190,14 @@ def decide(
     ships (T, 5) and the vessel's memory of each, for the COLREGs term (None: the moving
     obstacles within reach, each judged as it is now); traffic: the vessels of other
     formations at their predicted tracks (`vessel_agent.groups`), avoided at the full d_r
-    like moving obstacles (None or empty: one formation, the paper's J bit for bit). One
-    rollout of the K candidates is scored by every term of `terms.Objective`.
+    like moving obstacles (None or empty: one formation, the paper's J bit for bit); unwind:
+    a follower deep in a one-way turn (`vessel_agent.turning`): every rudder step is also
+    weighed as a ramp that keeps its rate (`fleet.core.model.steering_ramp`), so that the
+    rudder unwinding towards the other side is a candidate (none with `steering = "ramp"`,
+    whose candidates all ramp). One rollout of the K candidates is scored by every term of
+    `terms.Objective`.
     """
-    cmds = control_set.candidates(last_command[0], last_command[1], p, c, interval, n_max)
-    if reference is not None:
-        cmds = np.concatenate([cmds, control_set.slower(last_command[0], last_command[1], p, c, interval, c.speed_levels)])
-    ramp_from = last_command[0] if c.steering == "ramp" else None
-    if rudder_bias == 0.0:
-        traj = rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)  # (K, S+1, 9)
-    else:
-        traj = drift_estimate.biased_rollout(state, cmds, p, c, ramp_from, interval, rudder_bias)
+    cmds, traj = rollouts(state, last_command, p, c, interval, n_max, reference is not None, rudder_bias, unwind)
     times = np.linspace(0.0, c.horizon, traj.shape[1])
     if drift is not None:
         traj = drift_estimate.shift(traj, times, drift)

@@ -17,6 +17,8 @@ from vessel_agent import formation, route
 if TYPE_CHECKING:
     from vessel_agent.pilot import Memory, Pilot, Snapshot
 
+RECOVERED = 20.0  # m: a follower no longer counted counts again once it has closed this on its worst lag since
+
 
 def leader_aim(pilot: Pilot, snap: Snapshot, memory: Memory, goal: np.ndarray) -> tuple[np.ndarray, Memory]:
     """The point whoever leads steers f1 for, on its route round what it knows (`route.steer`)."""
@@ -61,7 +63,8 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
 
     A follower counts while its lag shrinks: one whose least lag has not improved for
     `wait_timeout` (wedged, or gone another way) stops holding the leader back until it
-    is within `lag_tolerance` again. The waits add up, (1 - speed share) s a second, to at
+    is within `lag_tolerance` again or has closed `RECOVERED` on its worst lag since (cut
+    off by traffic, then catching up). The waits add up, (1 - speed share) s a second, to at
     most `wait_budget`: with many followers one of them nearly always lags and recovers a
     little, and an unbounded wait kept fleet-30's leader at its floor from t = 80 s on.
     """
@@ -70,7 +73,12 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
     progress, counted = [], [0.0]
     for fid, _, behind in follower_lags(pilot, snap):
         least, since = known.get(fid, (behind, snap.t))
-        if behind <= c.lag_tolerance or behind < least - 1.0:
+        if snap.t - since > c.wait_timeout:  # not counted: `least` is its worst lag since
+            if behind <= c.lag_tolerance or behind < least - RECOVERED:
+                least, since = behind, snap.t
+            else:
+                least = max(least, behind)
+        elif behind <= c.lag_tolerance or behind < least - 1.0:
             least, since = behind, snap.t
         progress.append((fid, least, since))
         if snap.t - since <= c.wait_timeout:

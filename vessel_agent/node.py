@@ -53,6 +53,10 @@ SIM_GRACE = 60.0  # s without the simulator's token before an agent gives up (a 
 # the simulator carries it is lost, and the simulator holds a rejoin until it knows the links
 # are up (`world_sim.sim_node.linked`). The same content each time: idempotent.
 ANNOUNCE_EVERY = 1.0
+# s of wall clock without a decision after which a gap in the ticks is a rejoin (the agent was
+# away: paused, its process stopped, cut off), not ticks skipped under load at realtime pace.
+# Three of the bus's 1 s leases: by then every peer has dropped its token.
+AWAY_AFTER = 3.0
 # who alone may send the clock and the obstacle reports (world_sim.sim_node.NAME, world_sim.obstacle_node.NAME)
 CONTROL: dict[type, str] = {messages.Tick: "world-sim", messages.Obstacles: "obstacle-gen"}
 
@@ -251,10 +255,12 @@ class Agent:
 
     def decide(self, k: int) -> None:
         if self.last_decided is not None and k > self.last_decided + 1:
-            # Rejoining: what it held from before the gap is dropped, but not the reports of
-            # tick k or later that faster peers may have sent already (they are owed to the
-            # next decision, whatever the order of arrival).
-            self.counters["rejoins"] += 1
+            # A gap: what it held from before is dropped, but not the reports of tick k or
+            # later that faster peers may have sent already (they are owed to the next
+            # decision, whatever the order of arrival). In lockstep a gap is always a rejoin
+            # (`ready`); at realtime pace only after AWAY_AFTER without a decision.
+            away = not self.realtime or time.monotonic() - self.active > AWAY_AFTER
+            self.counters["rejoins"] += int(away)
             self.peers.drop_before(k)
         self.counters["skipped_ticks"] += k - (0 if self.last_decided is None else self.last_decided + 1)
         snap = self.snapshot(k)

@@ -23,10 +23,10 @@ import numpy as np
 
 from fleet.core import geometry
 from fleet.core import groups as fleet_groups
-from fleet.core.model import X, Y, rollout
+from fleet.core.model import PSI, X, Y, rollout
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report, usable
-from vessel_agent import colregs, formation, groups, lead, route
+from vessel_agent import colregs, formation, groups, lead, route, turning
 from vessel_agent import drift as drift_estimate
 from vessel_agent.cas import Decision, decide
 from vessel_agent.peers import Contact, held, peer_view
@@ -64,6 +64,7 @@ class Memory:
     route: route.Plan = field(default_factory=route.Plan)  # whoever leads: its route
     drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
     encounters: tuple[colregs.Encounter, ...] = ()  # the target ships met, with the COLREGs term on
+    turn: turning.Turn = field(default_factory=turning.Turn)  # follower: its one-way turn against the leader's course
 
 
 @dataclass(frozen=True)
@@ -218,12 +219,14 @@ def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
     return memory if seen <= memory.known else replace(memory, known=memory.known | seen)
 
 
-def follower_target(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory) -> tuple[np.ndarray, float, formation.PDState, bool]:
+def follower_target(
+    pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, est: LeaderView | None
+) -> tuple[np.ndarray, float, formation.PDState, bool]:
     """A follower's sub-target (eq. 12-18, 21), its hazard B, PD memory, and whether it is at
-    its final slot (the leader has arrived and the slot around it is the end area)."""
+    its final slot (the leader has arrived and the slot around it is the end area); est: the
+    leader as this follower knows it (`leader_estimate`)."""
     c = pilot.controller
     own = snap.state[:2]
-    est = leader_estimate(snap, c, pilot.interval)
     if est is None or pilot.base_slot is None:
         return own.copy(), 1.0, memory.pd, False
     before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t, c)
@@ -314,14 +317,18 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     reference = None
     if c.route:
         memory = remember_circles(memory, obstacles)
-    steer = None
+    steer = course = None  # course: the leader's, for a follower's turn (`turning`)
     if snap.role == "leader":
         target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory)
         b, at_end = 1.0, True
     else:
         memory = remember_trail(memory, snap)
-        target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory)
+        est = leader_estimate(snap, c, pilot.interval)
+        target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory, est)
         reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
+        if est is not None and not at_end and reference is not None:
+            course = est.course
+    memory = replace(memory, turn=turning.update(memory.turn, float(snap.state[PSI]), course))
     peers, traffic, modes = groups.others(pilot, snap)
 
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
@@ -332,8 +339,9 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     else:
         last = memory.last_command if memory.last_command is not None else (float(snap.state[6]), float(snap.state[8]))
         # Followers steer for sub-targets that move with the leader (and for its wake when
-        # those are behind land); only whoever leads aims past circles that block its goal.
-        detour = c.detour and snap.role == "leader"
+        # those are behind land); only whoever leads without a route aims past circles that
+        # block its goal (a route's leg already passes the circles it knows).
+        detour = c.detour and snap.role == "leader" and steer is None
         bias = 0.0 if drift is None else drift_estimate.rudder_bias(snap.state, memory.drift.yaw, p)
         ships = None
         if c.weights.colregs > 0.0:  # the target ships: the detected moving obstacles
@@ -343,7 +351,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         aim = target if steer is None else steer
         if ships is not None and reference is not None:  # a follower keeps a stand-on vessel's course and speed
             aim, reference = colregs.hold(ships, snap.state, p.length / 2.0, c.colregs, c.horizon, aim, reference)
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic)
+        unwind = turning.unwinding(memory.turn, c.unwind_after)
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, unwind)
     out = Output(
         command=decision.command,
         plan=decision.plan,

@@ -38,6 +38,7 @@ from world_sim.world import World
 
 log = logging.getLogger(__name__)
 NAME = "world-sim"
+SLOW_FAULT = 5.0  # s: a fault that takes longer than this to take effect is logged (a sign of a link in trouble)
 
 
 class StartupError(RuntimeError):
@@ -161,12 +162,15 @@ class Simulator:
     def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
         """Wait until an agent's liveliness is as wanted (a fault has taken effect); one
         coming back must also hear every live agent, or it would miss their reports."""
-        deadline = time.monotonic() + timeout
+        started = time.monotonic()
         while (vessel in self.alive) != up or (up and not linked(self, vessel)):
-            if time.monotonic() > deadline:
-                log.warning("world-sim: %s did not %s within %.0f s", vessel, "come back" if up else "go", timeout)
+            if time.monotonic() - started > timeout:
+                gaps = "; ".join(unheard(self, (vessel,))) if up and vessel in self.alive else "its token"
+                log.warning("world-sim: %s did not %s within %.0f s (%s)", vessel, "come back" if up else "go", timeout, gaps)
                 return False
             self.poll()
+        if time.monotonic() - started > SLOW_FAULT:
+            log.warning("world-sim: %s took %.1f s to %s", vessel, time.monotonic() - started, "come back" if up else "go")
         return True
 
     def apply_faults(self, t: float) -> None:
@@ -183,6 +187,7 @@ class Simulator:
                     self.lose(fault.vessel)
                 self.emit("fault", vessel=fault.vessel, fault=fault.kind, duration=fault.duration)
                 self.wait_token(fault.vessel, up=False, timeout=15.0)
+                wait_unheard(self, fault.vessel, timeout=15.0)
                 self.faulted.discard(fault.vessel)
                 self.fault_stage[i] = 1 if fault.kind in ("pause", "restart") else 2
             elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
@@ -290,6 +295,24 @@ class Simulator:
             self.writer.close(self.world, self.timing, result)
             self.writer = None
         return result
+
+
+def wait_unheard(sim: Simulator, vessel: str, timeout: float) -> bool:
+    """Wait until no other live agent hears an agent whose fault has begun.
+
+    Over Zenoh each process drops a frozen peer when its own lease on that peer runs
+    out, not when the simulator's does; a peer still holding its link when the frozen
+    one thaws can be left with half a session (its declarations are not sent again, so
+    the two never hear each other: eclipse-zenoh/zenoh#2806 describes the same split).
+    So the clock moves on only once every agent has said that it no longer hears it.
+    """
+    started = time.monotonic()
+    while heard_by := sorted(o for o in sim.alive - {vessel} if vessel in sim.hears.get(o, set())):
+        if time.monotonic() - started > timeout:
+            log.warning("world-sim: %s still heard by %s %.0f s into its fault", vessel, ", ".join(heard_by), timeout)
+            return False
+        sim.poll()
+    return True
 
 
 def linked(sim: Simulator, vessel: str) -> bool:

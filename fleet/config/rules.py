@@ -186,6 +186,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "change_stagger": number(NON_NEGATIVE),
         "change_ahead": number(POSITIVE),
         "heading_window": number(_in(0, 180, "(]"), DEG),
+        "unwind_after": number(_in(0, 360, "(]"), DEG),
         "colregs": table("a table of COLREGs term settings"),
         "estimate_current": FLAG,
         "estimate_time": number(POSITIVE),

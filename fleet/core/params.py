@@ -108,7 +108,7 @@ class Controller:
     steering: str = "hold"  # how a candidate's steering evolves over the horizon: "hold" | "ramp"
     lag_tolerance: float = 15.0  # m astern of its slot before a follower holds the leader back
     follow_trail: bool = True  # a follower whose sub-target is behind land sails in the leader's wake
-    detour: bool = True  # whoever leads aims f1 past a circle that blocks the line to its goal
+    detour: bool = True  # whoever leads off a route aims f1 past a circle that blocks the line to its goal
     detour_margin: float = 20.0  # m added to a circle (and the hull) when aiming past it
     peer_range: float = 60.0  # m: a peer nearer than this counts in the safety term (scaled to d_r)
     report_timeout: float = 5.0  # s: a peer report older than this is stale
@@ -126,6 +126,9 @@ class Controller:
     # rad: in a decision that can afford it, a follower's candidates end heading within this of
     # its slot's course ("track"; pi: off; `vessel_agent.cost.heading_window`)
     heading_window: float = 1.5707963267948966  # (90 deg)
+    # rad a follower's heading may turn one way against its leader's course before its decision
+    # also weighs ramped rudder candidates (2 pi: off; `vessel_agent.turning`)
+    unwind_after: float = 3.141592653589793  # (180 deg)
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
     route: bool = True  # whoever leads steers along a route planned round the circles it knows

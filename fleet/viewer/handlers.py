@@ -41,6 +41,21 @@ class Handlers:
         self.sim_seen = False
         self.last_tick = 0.0
         self.done = False  # the clock said done, or the simulator left
+        self.newest: dict[tuple[type, str], int] = {}  # (message type, vessel) -> newest tick k handled
+
+    def fresh(self, kind: type, vessel: str, k: int) -> bool:
+        """Whether this state, command or report of tick k is newer than any logged: each
+        series moves forward in time, one point per tick.
+
+        A resend (the simulator's states, an agent's reports and command, byte for byte under
+        load) is already dropped by the bus's validator as a duplicate; this keeps out what
+        the validator lets through by design: a message of an older tick than one logged (an
+        overtaken delivery), or a second, different message for one tick.
+        """
+        if self.newest.get((kind, vessel), -1) >= k:
+            return False
+        self.newest[(kind, vessel)] = k
+        return True
 
     def take(self, msg: Any) -> None:
         """Handle one message of the run (or a token coming or going)."""
@@ -53,6 +68,10 @@ class Handlers:
                 self.on_tick(msg)
             case _ if self.stream.rec is None:
                 pass  # nothing to log to
+            case messages.State() | messages.Command() | messages.Report() if not self.fresh(
+                type(msg), msg.vessel if isinstance(msg, messages.State) else msg.sender, msg.k
+            ):
+                pass  # a resend, already logged
             case messages.State():
                 self.on_state(msg)
             case messages.Obstacles():

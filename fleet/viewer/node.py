@@ -24,6 +24,7 @@ from fleet.viewer.stream import Stream
 from fleet.wire import messages
 from fleet.wire.bus import Bus, Hub, MemoryBus
 from fleet.wire.inbox import Inbox
+from fleet.wire.validate import Validator
 
 log = logging.getLogger(__name__)
 
@@ -69,8 +70,15 @@ class Visualiser:
         self.counts: dict[str, int] = {}
 
     def subscribe(self) -> None:
-        """Subscribe to every key of the run; then declare the liveliness token."""
+        """Subscribe to every key of the run; then declare the liveliness token.
+
+        Like every other receiver the viewer judges what it hears by the scenario
+        (`fleet.wire.validate`): a message that could not have come from the run (a forged
+        sender, a vessel the scenario lacks, NaN, out of range or window, the same bytes
+        again) is dropped and counted, never drawn or recorded.
+        """
         k, box = self.keys, self.inbox
+        self.bus.use(Validator(self.scenario))
         self.bus.subscribe(k.clock, messages.Tick, box.put)
         self.bus.subscribe(k.all_states, messages.State, box.put)
         self.bus.subscribe(k.all_commands, messages.Command, box.put)
@@ -162,6 +170,11 @@ class Visualiser:
                 break
             self.take(item)
         self.handlers.comms.log_stats()
+        dropped = self.bus.rejection_counts()
+        if dropped:
+            text = f"dropped {sum(self.bus.rejected.values())} messages that could not have come from the run: {dropped}"
+            self._say(text)
+            self.stream.event(None, text, "WARN")
 
     def close(self) -> None:
         """Flush and disconnect: the file gets its footer. The spawned viewer stays open."""

@@ -107,7 +107,11 @@ class Bus(ABC):
             first = (source, reason) not in self._logged
             self._logged.add((source, reason))
         if first:
-            log.warning("%s: dropped a message on %s (%s): %s", self.name, key, reason, detail or reason)
+            # the same bytes again are harmless whoever sent them (a resend under load, or a
+            # replay): counted like every drop, but not logged as a warning a user may take
+            # for an attack
+            level = logging.INFO if reason == "duplicate" else logging.WARNING
+            log.log(level, "%s: dropped a message on %s (%s): %s", self.name, key, reason, detail or reason)
 
     def rejection_counts(self) -> dict[str, dict[str, int]]:
         """The drops so far, by key kind then reason (metrics.json's ``rejected``)."""

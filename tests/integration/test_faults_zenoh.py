@@ -40,7 +40,21 @@ def test_faults_over_zenoh_match_memory(tmp_path, overrides):
     assert result["collisions"] == []
     assert all(v["reached_goal"] for v in result["vessels"].values())
     run_memory(scenario_io.load(TEST_ONE, overrides), tmp_path / "memory")
-    assert (tmp_path / "zenoh" / "timeseries.csv").read_bytes() == (tmp_path / "memory" / "timeseries.csv").read_bytes()
+    zenoh_rows = (tmp_path / "zenoh" / "timeseries.csv").read_text().splitlines()
+    memory_rows = (tmp_path / "memory" / "timeseries.csv").read_text().splitlines()
+    assert zenoh_rows == memory_rows, diverged(tmp_path / "zenoh", zenoh_rows, memory_rows)
+
+
+def diverged(run: Path, got: list[str], want: list[str]) -> str:
+    """Where a Zenoh run's series first left the in-memory one, with what its nodes logged."""
+    first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
+    lines = [f"timeseries differ from row {first} of {len(want)}: {got[first:first + 1]} != {want[first:first + 1]}"]
+    metrics = json.loads((run / "metrics.json").read_text())
+    lines.append(f"events: {metrics['events']}")
+    lines.append(f"wall_time: {metrics['wall_time']}; rejected: {metrics['rejected']}")
+    for log in sorted((run / "logs").glob("*.log")):
+        lines.append(f"--- {log.name}\n" + "\n".join(log.read_text().splitlines()[-15:]))
+    return "\n".join(lines)
 
 
 def test_restart_starts_a_new_process(tmp_path):
@@ -51,12 +65,12 @@ def test_restart_starts_a_new_process(tmp_path):
 
 
 def test_leader_killed_over_zenoh(tmp_path):
-    # killed after the field: killed inside it (50 s, 100 s) the survivors loop round its
-    # drifting hull and miss the goal (docs/results.md, "Communication faults")
-    result = run_zenoh(tmp_path / "z", 'faults=[{vessel="leader", kind="kill", at=150.0}]')
+    # killed inside the field, where the new leader must plan its route from where it is
+    # (issue 10; the in-memory bus runs 50, 100 and 150 s in tests/scenario/test_faults.py)
+    result = run_zenoh(tmp_path / "z", 'faults=[{vessel="leader", kind="kill", at=100.0}]')
     assert result["collisions"] == []
     change = [e for e in result["events"] if e["kind"] == "leader_change"]
-    assert change[0]["vessel"] == "follower1" and change[0]["t"] - 150.0 <= 3.0
+    assert change[0]["vessel"] == "follower1" and change[0]["t"] - 100.0 <= 3.0
     assert result["vessels"]["follower1"]["reached_goal"] and result["vessels"]["follower2"]["reached_goal"]
 
 

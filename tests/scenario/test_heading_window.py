@@ -52,17 +52,23 @@ def test_a_slot_that_does_not_move_has_no_course_and_no_window(step):
 
 def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
     """Follower 1 starts across the leader's bow from its slot (E 188 m) and, without the
-    window, turns 701 deg one way over the run: 1 loop, E_open 45.7 m (measured). With it,
-    it crosses over in an S."""
-    results = {}
-    for width in (90, 180):
-        sc = scenario_io.load(TEST_ONE, ["run.seed=29", f"controller.heading_window_deg={width}"])
-        results[width] = run_memory(sc, tmp_path / str(width))
-    on, off = results[90], results[180]
+    window, turned 701 deg one way over the run: 1 loop, E_open 45.7 m (measured while the
+    leader on its route still aimed past circles; since then the window-off run does not
+    loop here, and seed 57 shows what the window prevents). With it, it crosses over in an S."""
+    sc = scenario_io.load(TEST_ONE, ["run.seed=29"])
+    on = run_memory(sc, tmp_path)
     assert on["collisions"] == [] and all(v["reached_goal"] for v in on["vessels"].values())
     assert sum(v["loops"] for v in on["vessels"].values()) == 0
     assert all(v["E_open"]["mean"] < 10.0 for v in on["vessels"].values() if v["role"] == "follower")
-    assert off["vessels"]["follower1"]["loops"] >= 1  # what the window prevents
+
+
+def test_without_the_window_seed_57s_follower_turns_round(tmp_path):
+    """What the window prevents: with it off, Test one seed 57's follower 1, which starts on
+    the far side of the leader from its slot, turns 411 deg one way in its first 50 s
+    (measured); with it on (the test below) no follower loops."""
+    sc = scenario_io.load(TEST_ONE, ["run.seed=57", "controller.heading_window_deg=180"])
+    off = run_memory(sc, tmp_path)
+    assert off["vessels"]["follower1"]["loops"] >= 1
 
 
 @pytest.mark.parametrize("seed", [23, 48, 57])

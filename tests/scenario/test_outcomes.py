@@ -66,9 +66,11 @@ def test_another_seed_gives_another_field(run_scenario):
 def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bound):
     # issue 10: before slot tracking, Test two's follower 2 had E_open 136 m, wide-slots'
     # follower 1 65 m (measured 21.1, 4.3 m after; bounds leave room for other seeds' noise)
+    # Every follower must have open water to be judged in: a run with none would pass unjudged.
     result, _ = run_scenario(name)
     for vid, v in result["vessels"].items():
-        if v["role"] == "follower" and v.get("E_open"):
+        if v["role"] == "follower":
+            assert v.get("E_open"), f"{vid}: no open-water tick to judge the formation by"
             assert v["E_open"]["mean"] < bound, f"{vid}: open-water formation error {v['E_open']['mean']} m"
 
 
@@ -153,8 +155,9 @@ def test_test_one_in_a_field_that_used_to_wedge_the_fleet(run_scenario):
 # Written after the controller (scenarios/untuned/, docs/results.md, "Scenarios written after
 # the controller"): only those that met issue 10's outcome when first run. Measured: narrow
 # channel E_open 1.9 / 5.9 m; formation change in a field while a target ship crosses
-# 4.4 / 2.7 m; seven vessels 2.8-13.3 m. None loops.
-UNTUNED_PASSING = ["untuned/narrow-channel", "untuned/change-in-avoidance", "untuned/seven-v"]
+# 4.4 / 2.7 m; seven vessels 2.8-13.3 m. None loops. Head-on traffic since the seventh
+# round (its follower 2's circle gone with the leader's route aim): 9.4 / 7.2 m.
+UNTUNED_PASSING = ["untuned/narrow-channel", "untuned/change-in-avoidance", "untuned/seven-v", "untuned/head-on-traffic"]
 
 
 @pytest.mark.parametrize("name", UNTUNED_PASSING)

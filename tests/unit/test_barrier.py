@@ -1,10 +1,16 @@
 """The simulator's lockstep barrier on scripted inputs and a scripted clock."""
 
+import threading
+
 import numpy as np
 import pytest
 
+from fleet.wire import messages
+from fleet.wire.bus import Hub, MemoryBus
 from fleet.wire.messages import Command, Obstacles
+from tests.unit.test_lockstep_wait import SCENARIO
 from world_sim.barrier import Barrier
+from world_sim.sim_node import Simulator, wait_unheard
 
 STEP = 0.125  # s of scripted wall time each poll takes (exact in binary, so times add up)
 
@@ -133,3 +139,18 @@ def test_taking_a_tick_drops_older_obstacle_reports():
         b.take(obstacles(k))
     assert b.pop(2).k == 2
     assert list(b.obstacles) == [3]
+
+
+def test_a_fault_moves_the_clock_on_only_once_no_agent_hears_the_faulted_one():
+    """Over Zenoh each peer drops a frozen one when its own lease runs out: the simulator
+    waits until every live agent has said so (`world_sim.sim_node.wait_unheard`)."""
+    sim = Simulator(MemoryBus(Hub(), "world-sim"), SCENARIO, "test", None)
+    sim.barrier.alive = {"L", "F", "G"}
+    sim.hears = {"L": {"F", "G", "obstacle-gen"}, "G": {"F", "L", "obstacle-gen"}}
+    assert not wait_unheard(sim, "F", timeout=0.2)  # both still hear it: given up on, and logged
+    sim.hears["L"] = {"G", "obstacle-gen"}
+    later = threading.Timer(0.3, lambda: sim.inbox.put(messages.Links(vessel="G", hears=frozenset({"L", "obstacle-gen"}))))
+    later.start()
+    assert wait_unheard(sim, "F", timeout=5.0)  # G's announcement, once it came, let the clock go
+    later.join()
+    assert sim.hears["G"] == {"L", "obstacle-gen"}

@@ -128,6 +128,26 @@ def test_leader_waits_by_lag_and_stops_waiting_for_a_follower_that_makes_no_prog
     assert out.rpm_limit == 4000.0
 
 
+def test_leader_waits_again_for_a_follower_that_recovers_after_it_stopped_counting():
+    # As above, F1 stopped counting at t = 71 s (115 m astern for 61 s). It then falls back to
+    # 215 m (t = 100 s: still not counted, its worst lag since is kept), and at t = 130 s it is
+    # 190 m astern: 25 m closed on that worst, more than RECOVERED (20 m), so it counts again:
+    # 175 m past lag_tolerance of wait_span 200 m, share 1 - 175/200 = 0.125, floored at 0.5.
+    f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
+    p = leader_pilot(followers=(f1,))
+    memory = pilot.Memory(progress=(("F1", 115.0, 10.0),))
+    at = lambda t, x: snap(t, cruising(0.0, 0.0, 3000.0), "leader", (report("F1", t - 1.0, "follower", x, 0.0, n=4000.0),), live=("L", "F1"))  # noqa: E731
+    out, memory = pilot.step(p, at(71.0, -165.0), memory)
+    assert out.rpm_limit == 4000.0
+    out, memory = pilot.step(p, at(100.0, -265.0), memory)
+    assert out.rpm_limit == 4000.0 and memory.progress == (("F1", 215.0, 10.0),)
+    out, memory = pilot.step(p, at(110.0, -250.0), memory)  # 15 m closed: not yet
+    assert out.rpm_limit == 4000.0
+    out, memory = pilot.step(p, at(130.0, -240.0), memory)
+    assert memory.progress == (("F1", 190.0, 130.0),)
+    assert out.rpm_limit == pytest.approx(4000.0 * math.sqrt(0.5))
+
+
 def test_leader_stops_waiting_once_its_wait_budget_is_spent():
     # F1 115 m astern as above: speed share 0.5, so each 1 s tick gives up (1 - 0.5) * 1 s =
     # 0.5 s of arrival; after 29.5 s given up one more tick still waits (29.5 < 30, the

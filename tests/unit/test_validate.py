@@ -251,3 +251,16 @@ def test_the_cpu_meter_times_one_call_in_every_and_counts_it_that_many_times():
     sum(range(200_000))  # CPU between a timed start and its stop
     meter.stop(timed[0])
     assert meter.seconds >= CpuMeter.EVERY * 1e-4  # 200k additions take more than 0.1 ms
+
+
+def test_a_duplicate_is_counted_but_not_warned_about(caplog: pytest.LogCaptureFixture) -> None:
+    """The same bytes twice (a resend under load, or a replay) are dropped and counted; only
+    drops that can mean an attack or a fault are warnings."""
+    bus = MemoryBus(Hub(), "receiver")
+    key = KEYS.report("follower1")
+    with caplog.at_level("INFO", logger="fleet.wire.bus"):
+        bus.reject(key, "duplicate")
+        bus.reject(key, "stale")
+    assert bus.rejection_counts() == {"report": {"duplicate": 1, "stale": 1}}
+    levels = {r.getMessage().split("(")[1].split(")")[0]: r.levelname for r in caplog.records}
+    assert levels == {"duplicate": "INFO", "stale": "WARNING"}
