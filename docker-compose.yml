@@ -7,9 +7,9 @@
 #
 # The run directory appears in ./runs/compose/<run>/ (metrics.json, timeseries.csv, ...).
 # Every node exits by itself when the run is over, so a plain `up` returns when it is done.
-# Do NOT add --abort-on-container-exit or --exit-code-from: an agent exits on the
-# simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
-# would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
+# Do NOT add --abort-on-container-exit or --exit-code-from: a node that a fault kills
+# exits before the run is over, and the abort would stop the simulator before it writes
+# metrics.json. scripts/compose-check waits on world-sim instead.
 #
 # Topology: a `fleet router` service listens on 7447 and every node is its Zenoh client
 # (`--mode client --connect tcp/router:7447`): a star, one link per container. Cutting one

@@ -41,7 +41,7 @@ from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.faults import Fate, FaultLayer
-from fleet.wire.inbox import Inbox, Liveliness
+from fleet.wire.inbox import Inbox, Liveliness, linger
 from fleet.wire.validate import Validator
 from vessel_agent import drift as drift_estimate
 from vessel_agent import formation, pilot
@@ -93,6 +93,7 @@ class Agent:
         self.heard_nodes: set[str] = set()  # other nodes whose tokens reach this one (obstacle-gen)
         self.sent: dict[str, tuple[str, bytes]] = {}  # report, report-1, command: key and payload, for a resend
         self.announced = self.active = time.monotonic()  # its last announcement, its last decision (wall s)
+        self.ended = False  # the simulator's final tick came (then it lingers: `fleet.wire.inbox.linger`)
 
     def start(self) -> None:
         k, put = self.keys, self.inbox.put
@@ -140,7 +141,9 @@ class Agent:
                 self.decide(k)
                 self.forget(k)
         self.counters["cpu_s"] = round(time.process_time() - cpu, 3)  # every thread of the process, serving
-        self.publish_stats()
+        stats = self.publish_stats()
+        if self.ended:
+            linger(self.inbox, lambda: self.bus.publish_raw(*stats), CONTROL[messages.Tick])
 
     def take(self, item: object) -> bool:
         """File one inbox item; False when the agent should stop."""
@@ -152,6 +155,7 @@ class Agent:
             case messages.Tick() | messages.Obstacles() if item.sender != CONTROL[type(item)]:
                 self.counters[f"forged_{messages.KINDS[type(item)]}"] += 1  # the clock is the simulator's alone
             case messages.Tick(done=True):
+                self.ended = True
                 return False
             case messages.Tick() if item.k == self.last_decided:
                 self.resend()  # the simulator is still waiting on this tick: someone missed something
@@ -301,14 +305,17 @@ class Agent:
                 del store[j]
         self.peers.forget(k, k - int(self.scenario.controller.horizon / self.scenario.run.control_interval) - 2)
 
-    def publish_stats(self) -> None:
+    def publish_stats(self) -> tuple[str, bytes]:
+        """Publish the end-of-run counters; their key and payload, to answer a repeat of the final tick."""
         counters = dict(self.counters) | self.bus.timers() | {
             "rejected": sum(self.bus.rejected.values()),
             "rejections": self.bus.rejection_counts(),
             "links": self.faults.summary(),
         }
         stats = messages.Stats(sender=self.id, name=f"vessel-agent:{self.id}", pid=os.getpid(), host=socket.gethostname(), counters=counters)
-        self.bus.publish(self.keys.stats_of(self.id), stats)
+        sent = (self.keys.stats_of(self.id), self.bus.seal(self.keys.stats_of(self.id), stats))
+        self.bus.publish_raw(*sent)
+        return sent
 
 
 class PeerReports:

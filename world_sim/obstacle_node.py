@@ -9,7 +9,7 @@ import time
 from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
-from fleet.wire.inbox import Inbox, Liveliness
+from fleet.wire.inbox import Inbox, Liveliness, linger
 from fleet.wire.validate import Validator
 from world_sim import obstacles
 
@@ -28,6 +28,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     bus.watch(keys.alive_any("world-sim"), inbox.watcher())
     bus.token(keys.alive("obstacle-gen", NAME))
     sent = forged = 0
+    ended = False
     sim_lost_at: float | None = None
     cpu = time.process_time()
     last_seen = time.monotonic()
@@ -46,6 +47,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
             case messages.Tick() if item.sender != SIMULATOR:
                 forged += 1  # the clock is the simulator's alone
             case messages.Tick(done=True):
+                ended = True
                 break
             case messages.Tick(k=k, t=t):
                 bus.publish(keys.obstacles, messages.Obstacles(sender=NAME, k=k, t=t, ids=field.ids, circles=field.at(t)))
@@ -53,4 +55,7 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     counters = {"sent": sent, "forged_tick": forged, "cpu_s": round(time.process_time() - cpu, 3)} | bus.timers()
     counters |= {"rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
-    bus.publish(keys.stats_of(NAME), stats)
+    payload = bus.seal(keys.stats_of(NAME), stats)
+    bus.publish_raw(keys.stats_of(NAME), payload)
+    if ended:
+        linger(inbox, lambda: bus.publish_raw(keys.stats_of(NAME), payload), SIMULATOR)

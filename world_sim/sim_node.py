@@ -38,6 +38,9 @@ from world_sim.world import World
 
 log = logging.getLogger(__name__)
 NAME = "world-sim"
+# s the simulator waits at the end for every live node's counters (metrics.json's nodes, comms,
+# rejections), and how often it sends the final tick again meanwhile (`world_sim.sim_node.collect_stats`)
+STATS_WAIT, STATS_ASK = 10.0, 0.5
 SLOW_FAULT = 5.0  # s: a fault that takes longer than this to take effect is logged (a sign of a link in trouble)
 
 
@@ -225,8 +228,7 @@ class Simulator:
             raise
         wall = time.monotonic() - started
         self.finished = True
-        self.publish_clock(messages.Tick(sender=NAME, k=self.world.k, t=self.world.t, alive=(), done=True))
-        self.collect_stats()
+        collect_stats(self, messages.Tick(sender=NAME, k=self.world.k, t=self.world.t, alive=(), done=True))
         return self.finish(wall)
 
     def loop(self, started: float, progress: Callable[[float, float], None] | None) -> None:
@@ -281,13 +283,6 @@ class Simulator:
         self.phases["barrier_s"] += time.perf_counter() - waited
         return out
 
-    def collect_stats(self, timeout: float = 3.0) -> None:
-        """Wait briefly for the end-of-run counters of every node still alive."""
-        expected = {f"vessel-agent:{v}" for v in self.alive} | ({"obstacle-gen"} if self.obstacle_gen_alive else set())
-        deadline = time.monotonic() + timeout
-        while not expected <= set(self.stats) and time.monotonic() < deadline:
-            self.poll()
-
     def finish(self, wall: float, reason: str | None = None) -> dict:
         """metrics.json from the world and the nodes' counters; the run directory closed."""
         result = metrics_of(self, wall, reason)
@@ -295,6 +290,24 @@ class Simulator:
             self.writer.close(self.world, self.timing, result)
             self.writer = None
         return result
+
+
+def collect_stats(sim: Simulator, final: messages.Tick, timeout: float = STATS_WAIT) -> None:
+    """Publish the final tick and wait for the end-of-run counters of every node still
+    alive, sending the tick again every STATS_ASK s to those not heard from (a node's
+    counters can be lost as it closes its session; each lingers to answer:
+    `fleet.wire.inbox.linger`). Those missing after `timeout` s are named in the log."""
+    expected = {f"vessel-agent:{v}" for v in sim.alive} | ({"obstacle-gen"} if sim.obstacle_gen_alive else set())
+    deadline = time.monotonic() + timeout
+    asked = 0.0
+    while missing := expected - set(sim.stats):
+        if time.monotonic() > deadline:
+            log.warning("world-sim: no end-of-run counters from %s in %.0f s", ", ".join(sorted(missing)), timeout)
+            return
+        if time.monotonic() - asked > STATS_ASK:
+            sim.publish_clock(final)
+            asked = time.monotonic()
+        sim.poll()
 
 
 def wait_unheard(sim: Simulator, vessel: str, timeout: float) -> bool:

@@ -60,9 +60,9 @@ def _header(scenario_path: Path, out_dir: Path, sc: Scenario, scen_dir: str, run
 #
 # The run directory appears in {runs_dir}/<run>/ (metrics.json, timeseries.csv, ...).
 # Every node exits by itself when the run is over, so a plain `up` returns when it is done.
-# Do NOT add --abort-on-container-exit or --exit-code-from: an agent exits on the
-# simulator's "done" tick, a moment BEFORE the simulator writes metrics.json, and the abort
-# would stop the simulator before it writes. scripts/compose-check waits on world-sim instead.
+# Do NOT add --abort-on-container-exit or --exit-code-from: a node that a fault kills
+# exits before the run is over, and the abort would stop the simulator before it writes
+# metrics.json. scripts/compose-check waits on world-sim instead.
 #
 {_topology_comment(sc, routers)}# Multicast scouting is off in the code (fleet/wire/zenoh_bus.py), so nothing leaves the network.
 #

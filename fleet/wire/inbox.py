@@ -8,10 +8,16 @@ by the role and name their key carries.
 from __future__ import annotations
 
 import queue
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from fleet.wire.bus import Watcher
-from fleet.wire.messages import Keys
+from fleet.wire.messages import Keys, Tick
+
+# s an ended node stays to answer the simulator's repeated final tick (`linger`); longer than
+# the simulator asks for (`world_sim.sim_node.STATS_WAIT`), so it is never the node that gives up first
+LINGER = 20.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -63,3 +69,21 @@ class Inbox:
             return self._queue.get(timeout=timeout)
         except queue.Empty:
             return None
+
+
+def linger(inbox: Inbox, answer: Callable[[], None], simulator: str, timeout: float = LINGER) -> None:
+    """After the run's final tick: `answer` (republish the node's end-of-run counters) each
+    time the simulator sends that tick again, until its liveliness token goes or `timeout` s.
+
+    A node's counters, published just before it closes its session, may never reach the
+    simulator (the close can drop what is still queued; on a loaded machine the final tick
+    itself can come late), and metrics.json would lack the node. The simulator repeats the
+    final tick until it holds every live node's counters, then leaves: that is the node's
+    cue to go."""
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        match inbox.get(min(left, 0.2)):
+            case Liveliness(role="world-sim", alive=False):
+                return
+            case Tick(done=True, sender=sender) if sender == simulator:
+                answer()

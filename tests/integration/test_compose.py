@@ -175,7 +175,7 @@ def test_compose_runs_paper_test_one(images: None) -> None:
     assert names == sorted(["world-sim", "obstacle-gen", "vessel-agent:leader", "vessel-agent:follower1", "vessel-agent:follower2"])
     hosts = [n["host"] for n in m["nodes"]]
     assert len(set(hosts)) == len(hosts) == 5, hosts
-    # No agent went missing before the end (the agents leave on the "done" tick, at sim_time).
+    # No agent went missing before the end (after it, the agents leave once the simulator has their counters).
     assert not [e for e in m["events"] if e["kind"] == "agent_lost" and e["t"] < m["sim_time"]], m["events"]
 
 
