@@ -35,16 +35,17 @@ class PDState:
     last_error: tuple[float, float] | None = None
 
 
-def pd_correction(error: np.ndarray, memory: PDState, pd: PD, hazard: float) -> tuple[np.ndarray, PDState]:
+def pd_correction(error: np.ndarray, memory: PDState, pd: PD, hazard: float, on: bool | None = None) -> tuple[np.ndarray, PDState]:
     """Sub-target adjustment (r_i, r_j) from the formation error (eq. 14), clamped.
 
     Off (zero) when the hazard B is below the gate: near obstacles the formation deforms on
     purpose and correcting the error is meaningless (the paper's B > b reads backwards, since
     B = 1 is safe; see docs/paper-notes.md, "PD gating"). The error memory is kept either way.
+    on: the gate's verdict when the caller keeps one with hysteresis (`vessel_agent.subtarget.gate`).
     """
     last = np.asarray(memory.last_error) if memory.last_error is not None else error
     new_memory = PDState((float(error[0]), float(error[1])))
-    if hazard < pd.hazard_gate:
+    if not (hazard >= pd.hazard_gate if on is None else on):
         return np.zeros(2), new_memory
     r = pd.kp * error + pd.kd * (error - last)
     return np.clip(r, -pd.max_correction, pd.max_correction), new_memory

@@ -26,7 +26,7 @@ from fleet.core import groups as fleet_groups
 from fleet.core.model import PSI, X, Y, rollout
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
 from fleet.core.report import Report, usable
-from vessel_agent import colregs, formation, groups, lead, route, turning
+from vessel_agent import colregs, formation, groups, lead, route, subtarget, turning
 from vessel_agent import drift as drift_estimate
 from vessel_agent.cas import Decision, decide
 from vessel_agent.peers import Contact, held, peer_view
@@ -65,6 +65,7 @@ class Memory:
     drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
     encounters: tuple[colregs.Encounter, ...] = ()  # the target ships met, with the COLREGs term on
     turn: turning.Turn = field(default_factory=turning.Turn)  # follower: its one-way turn against the leader's course
+    aim: subtarget.Memory = field(default_factory=subtarget.Memory)  # follower: its sub-target last tick (`subtarget`)
 
 
 @dataclass(frozen=True)
@@ -221,14 +222,34 @@ def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
 
 def follower_target(
     pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, est: LeaderView | None
-) -> tuple[np.ndarray, float, formation.PDState, bool]:
-    """A follower's sub-target (eq. 12-18, 21), its hazard B, PD memory, and whether it is at
-    its final slot (the leader has arrived and the slot around it is the end area); est: the
-    leader as this follower knows it (`leader_estimate`)."""
+) -> tuple[np.ndarray, float, formation.PDState, bool, subtarget.Memory]:
+    """A follower's sub-target (eq. 12-18, 21), its hazard B, PD memory, whether it is at its
+    final slot (the leader has arrived and the slot around it is the end area), and the
+    sub-target's memory (`vessel_agent.subtarget`: with `formation = "track"` B is filtered,
+    the PD gate has hysteresis and the sub-target moves at most `target_slew` m/s beyond the
+    leader); est: the leader as this follower knows it (`leader_estimate`)."""
     c = pilot.controller
     own = snap.state[:2]
     if est is None or pilot.base_slot is None:
-        return own.copy(), 1.0, memory.pd, False
+        return own.copy(), 1.0, memory.pd, False, subtarget.Memory()
+    target, b, pd_memory, at_end, on, wake = slot_target(pilot, snap, obstacles, memory, est)
+    if c.formation != "track" or at_end:
+        return target, b, pd_memory, at_end, subtarget.Memory()
+    leader = (float(est.position[0]), float(est.position[1]))
+    if wake:  # the leader's wake behind land: a choice of route, not noise; no bound, and afresh after it
+        return target, b, pd_memory, False, subtarget.Memory(b, on, t=snap.t)
+    aim = subtarget.slew((float(target[0]), float(target[1])), leader, snap.leader_id, memory.aim, snap.t, c.pd.target_slew)
+    kept = subtarget.Memory(b, on, aim, leader, snap.leader_id, snap.t)
+    return np.array(aim), b, pd_memory, False, kept
+
+
+def slot_target(
+    pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, est: LeaderView
+) -> tuple[np.ndarray, float, formation.PDState, bool, bool, bool]:
+    """`follower_target` before the slew bound: the sub-target, B, the PD memory, whether at
+    the final slot, the PD gate's verdict, and whether the target is on the leader's wake."""
+    c = pilot.controller
+    own = snap.state[:2]
     before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t, c)
 
     def place(slot: Slot, b: float, corr: np.ndarray) -> np.ndarray:
@@ -245,12 +266,16 @@ def follower_target(
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
     if est.arrived:
-        return desired, here, memory.pd, True
+        return desired, here, memory.pd, True, True, False
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
     nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, *ahead_stagger)
     b = min(here, formation.hazard(float(geometry.clearance(nominal, circles)[0]), c.safety_range))
+    on = b >= c.pd.hazard_gate  # the paper's gate
+    if c.formation == "track":
+        b = subtarget.hazard(b, memory.aim, snap.t, c.pd.hazard_release)
+        on = subtarget.gate(b, memory.aim, c.pd.hazard_gate, c.pd.gate_band)
     error = formation.slot_error(own, desired, est.course)
-    corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b)
+    corr, pd_memory = formation.pd_correction(error, memory.pd, c.pd, b, on)
     target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, *ahead_stagger)
     if c.formation == "track":
         target = formation.ahead_of(target, own, est.ahead_course, formation.AIM_AHEAD)
@@ -260,8 +285,8 @@ def follower_target(
         # formation contracts to a line. Sail in the leader's wake, which is known to be
         # clear, one tracking distance ahead of the wake point nearest to this vessel.
         # (at least a cruising 6 m/s ahead, so that a stopped leader still draws it on)
-        target = route.along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0))
-    return target, b, pd_memory, False
+        return route.along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0)), b, pd_memory, False, on, True
+    return target, b, pd_memory, False, on, False
 
 
 def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool) -> np.ndarray | None:
@@ -324,7 +349,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     else:
         memory = remember_trail(memory, snap)
         est = leader_estimate(snap, c, pilot.interval)
-        target, b, pd_memory, at_end = follower_target(pilot, snap, obstacles, memory, est)
+        target, b, pd_memory, at_end, aim = follower_target(pilot, snap, obstacles, memory, est)
+        memory = replace(memory, aim=aim)
         reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
         if est is not None and not at_end and reference is not None:
             course = est.course

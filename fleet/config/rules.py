@@ -133,6 +133,9 @@ RULES: dict[type, dict[str, Rule]] = {
         "kd": number(NON_NEGATIVE),
         "max_correction": number(NON_NEGATIVE),
         "hazard_gate": number(_in(0, 1, "[]")),
+        "gate_band": number(_in(0, 1, "[]")),
+        "hazard_release": number(POSITIVE),
+        "target_slew": number(POSITIVE),
     },
     Weights: {
         "attainability": number(NON_NEGATIVE),

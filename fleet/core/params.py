@@ -50,6 +50,12 @@ class PD:
     kd: float = 0.3
     max_correction: float = 60.0
     hazard_gate: float = 0.9
+    # with `formation = "track"` (`vessel_agent.subtarget`): the PD goes on again only at
+    # hazard_gate + gate_band; B rises at most hazard_release per s; the sub-target moves at
+    # most target_slew m/s beyond the leader's own motion
+    gate_band: float = 0.05
+    hazard_release: float = 1.0
+    target_slew: float = 10.0
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ def test_an_optional_sub_table_starts_from_its_dataclass_defaults() -> None:
 @pytest.mark.parametrize(
     ("toml", "key", "says"),
     [
-        ("[controller]\npd = 3\n", "controller.pd", "a table of PD settings (kp, kd, max_correction, hazard_gate)"),
+        ("[controller]\npd = 3\n", "controller.pd", "a table of PD settings (kp, kd, max_correction, hazard_gate, gate_band, hazard_release, target_slew)"),
         ("[controller.pd]\nmax_corection = 1\n", "controller.pd.max_corection", "did you mean 'max_correction'?"),
         ("[controller.weights]\nsafty = 1\n", "controller.weights.safty", "did you mean 'safety'?"),
         ("[controller]\ndelta_step = 1\n", "controller.delta_step", "did you mean 'delta_step_deg'?"),
