@@ -63,12 +63,13 @@ def test_test_one_seed_29_keeps_its_formation_without_the_loop(tmp_path):
 
 
 def test_without_the_window_seed_57s_follower_turns_round(tmp_path):
-    """What the window prevents: with it off, Test one seed 57's follower 1, which starts on
-    the far side of the leader from its slot, turns 411 deg one way in its first 50 s
-    (measured); with it on (the test below) no follower loops."""
+    """What the window prevents: with it off, a follower of Test one seed 57 turns a full
+    circle (measured: follower 1, which starts on the far side of the leader from its slot,
+    411 deg one way in its first 50 s; since the smooth sub-target, follower 2, 418 deg
+    between t = 15 and 86 s); with it on (the test below) no follower loops."""
     sc = scenario_io.load(TEST_ONE, ["run.seed=57", "controller.heading_window_deg=180"])
     off = run_memory(sc, tmp_path)
-    assert off["vessels"]["follower1"]["loops"] >= 1
+    assert sum(v["loops"] for v in off["vessels"].values() if v["role"] == "follower") >= 1
 
 
 @pytest.mark.parametrize("seed", [23, 48, 57])
