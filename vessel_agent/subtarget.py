@@ -7,7 +7,7 @@ instantaneous clearance (a circle coming into or leaving range moves the deforme
 tens of metres), the PD switches its correction of up to `max_correction` per axis on and
 off at `hazard_gate`, and a leader whose plan flips between two ways round an obstacle
 moves its predicted pose by as much. Measured before this module on Test one seed 5, Test
-two and Test three: 4-15 % of a follower's ticks moved its sub-target more than 20 m beyond
+two and Test three: 5-15 % of a follower's ticks moved its sub-target more than 20 m beyond
 the leader's own motion, up to 150 m in one tick (docs/results.md).
 
 - `hazard`: B falls at once (a hazard is never acted on late) and rises at most
@@ -15,8 +15,10 @@ the leader's own motion, up to 150 m in one tick (docs/results.md).
   flick the formation between its shapes.
 - `gate`: the PD goes off below `hazard_gate` and on again only at `hazard_gate + gate_band`.
 - `slew`: the sub-target moves, from one tick to the next, by the leader's own motion plus
-  at most `target_slew` m/s; further only when the leader changes (a failover) or at the
-  first tick.
+  at most `target_slew` m/s; further only at the first tick and when the leader changes (a
+  failover). The pilot does not bound the end slot (the leader has arrived: arrival is
+  judged against it) or the leader's wake behind land (a choice of route, not noise; the
+  bound starts afresh after it).
 
 With `formation = "paper"` none of this applies (the pilot does not call it). Pure: no
 bus, no clock; the memory is a frozen value the pilot keeps between ticks.
