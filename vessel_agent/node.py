@@ -41,7 +41,7 @@ from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
 from fleet.wire.faults import Fate, FaultLayer
-from fleet.wire.inbox import Inbox, Liveliness, linger
+from fleet.wire.inbox import Inbox, Liveliness, sign_off
 from fleet.wire.validate import Validator
 from vessel_agent import drift as drift_estimate
 from vessel_agent import formation, pilot
@@ -141,9 +141,7 @@ class Agent:
                 self.decide(k)
                 self.forget(k)
         self.counters["cpu_s"] = round(time.process_time() - cpu, 3)  # every thread of the process, serving
-        stats = self.publish_stats()
-        if self.ended:
-            linger(self.inbox, lambda: self.bus.publish_raw(*stats), CONTROL[messages.Tick])
+        self.publish_stats()
 
     def take(self, item: object) -> bool:
         """File one inbox item; False when the agent should stop."""
@@ -305,17 +303,15 @@ class Agent:
                 del store[j]
         self.peers.forget(k, k - int(self.scenario.controller.horizon / self.scenario.run.control_interval) - 2)
 
-    def publish_stats(self) -> tuple[str, bytes]:
-        """Publish the end-of-run counters; their key and payload, to answer a repeat of the final tick."""
+    def publish_stats(self) -> None:
+        """Publish the end-of-run counters (and after the final tick stay to answer its repeats)."""
         counters = dict(self.counters) | self.bus.timers() | {
             "rejected": sum(self.bus.rejected.values()),
             "rejections": self.bus.rejection_counts(),
             "links": self.faults.summary(),
         }
         stats = messages.Stats(sender=self.id, name=f"vessel-agent:{self.id}", pid=os.getpid(), host=socket.gethostname(), counters=counters)
-        sent = (self.keys.stats_of(self.id), self.bus.seal(self.keys.stats_of(self.id), stats))
-        self.bus.publish_raw(*sent)
-        return sent
+        sign_off(self.bus, self.inbox, self.keys.stats_of(self.id), stats, CONTROL[messages.Tick], self.ended)
 
 
 class PeerReports:

@@ -9,7 +9,7 @@ import time
 from fleet.core.params import Scenario
 from fleet.wire import messages
 from fleet.wire.bus import Bus
-from fleet.wire.inbox import Inbox, Liveliness, linger
+from fleet.wire.inbox import Inbox, Liveliness, sign_off
 from fleet.wire.validate import Validator
 from world_sim import obstacles
 
@@ -55,7 +55,4 @@ def run(bus: Bus, scenario: Scenario, run_name: str, idle_timeout: float = 120.0
     counters = {"sent": sent, "forged_tick": forged, "cpu_s": round(time.process_time() - cpu, 3)} | bus.timers()
     counters |= {"rejected": sum(bus.rejected.values()), "rejections": bus.rejection_counts()}
     stats = messages.Stats(sender=NAME, name=NAME, pid=os.getpid(), host=socket.gethostname(), counters=counters)
-    payload = bus.seal(keys.stats_of(NAME), stats)
-    bus.publish_raw(keys.stats_of(NAME), payload)
-    if ended:
-        linger(inbox, lambda: bus.publish_raw(keys.stats_of(NAME), payload), SIMULATOR)
+    sign_off(bus, inbox, keys.stats_of(NAME), stats, SIMULATOR, ended)

@@ -12,8 +12,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from fleet.wire.bus import Watcher
-from fleet.wire.messages import Keys, Tick
+from fleet.wire.bus import Bus, Watcher
+from fleet.wire.messages import Keys, Stats, Tick
 
 # s an ended node stays to answer the simulator's repeated final tick (`linger`); longer than
 # the simulator asks for (`world_sim.sim_node.STATS_WAIT`), so it is never the node that gives up first
@@ -87,3 +87,12 @@ def linger(inbox: Inbox, answer: Callable[[], None], simulator: str, timeout: fl
                 return
             case Tick(done=True, sender=sender) if sender == simulator:
                 answer()
+
+
+def sign_off(bus: Bus, inbox: Inbox, key: str, stats: Stats, simulator: str, ended: bool) -> None:
+    """Publish a node's end-of-run counters on `key`; after the run's final tick (`ended`),
+    `linger` to publish the same bytes again at each repeat of it."""
+    payload = bus.seal(key, stats)
+    bus.publish_raw(key, payload)
+    if ended:
+        linger(inbox, lambda: bus.publish_raw(key, payload), simulator)
