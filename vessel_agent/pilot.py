@@ -235,9 +235,10 @@ def follower_target(
     target, b, pd_memory, at_end, on, wake = slot_target(pilot, snap, obstacles, memory, est)
     if c.formation != "track" or at_end:
         return target, b, pd_memory, at_end, subtarget.Memory()
-    leader = (float(est.position[0]), float(est.position[1]))
+    assert on is not None  # "track" keeps the gate's verdict
     if wake:  # the leader's wake behind land: a choice of route, not noise; no bound, and afresh after it
         return target, b, pd_memory, False, subtarget.Memory(b, on, t=snap.t)
+    leader = (float(est.position[0]), float(est.position[1]))
     aim = subtarget.slew((float(target[0]), float(target[1])), leader, snap.leader_id, memory.aim, snap.t, c.pd.target_slew)
     kept = subtarget.Memory(b, on, aim, leader, snap.leader_id, snap.t)
     return np.array(aim), b, pd_memory, False, kept
@@ -245,9 +246,10 @@ def follower_target(
 
 def slot_target(
     pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, est: LeaderView
-) -> tuple[np.ndarray, float, formation.PDState, bool, bool, bool]:
+) -> tuple[np.ndarray, float, formation.PDState, bool, bool | None, bool]:
     """`follower_target` before the slew bound: the sub-target, B, the PD memory, whether at
-    the final slot, the PD gate's verdict, and whether the target is on the leader's wake."""
+    the final slot, the PD gate's verdict ("track"; None: "paper"), and whether the target is
+    on the leader's wake."""
     c = pilot.controller
     own = snap.state[:2]
     before, after, t1, t2 = formation.active_slots(pilot.vessel.id, pilot.base_slot, pilot.tasks, snap.t, c)
@@ -266,11 +268,11 @@ def slot_target(
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
     if est.arrived:
-        return desired, here, memory.pd, True, True, False
+        return desired, here, memory.pd, True, None, False
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
     nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, *ahead_stagger)
     b = min(here, formation.hazard(float(geometry.clearance(nominal, circles)[0]), c.safety_range))
-    on = b >= c.pd.hazard_gate  # the paper's gate
+    on = None  # "paper": pd_correction's own gate on B
     if c.formation == "track":
         b = subtarget.hazard(b, memory.aim, snap.t, c.pd.hazard_release)
         on = subtarget.gate(b, memory.aim, c.pd.hazard_gate, c.pd.gate_band)
