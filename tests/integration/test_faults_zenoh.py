@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -36,20 +37,34 @@ def run_zenoh(out: Path, *overrides: str, realtime: str | None = None) -> dict:
     ids=["loss-latency", "sigstop", "restart"],
 )
 def test_faults_over_zenoh_match_memory(tmp_path, overrides):
+    started = time.monotonic()
     result = run_zenoh(tmp_path / "zenoh", *overrides)
     assert result["collisions"] == []
     assert all(v["reached_goal"] for v in result["vessels"].values())
-    run_memory(scenario_io.load(TEST_ONE, overrides), tmp_path / "memory")
+    halfway = time.monotonic()
+    memory = run_memory(scenario_io.load(TEST_ONE, overrides), tmp_path / "memory")
+    walls = (halfway - started, time.monotonic() - halfway)
     zenoh_rows = (tmp_path / "zenoh" / "timeseries.csv").read_text().splitlines()
     memory_rows = (tmp_path / "memory" / "timeseries.csv").read_text().splitlines()
-    assert zenoh_rows == memory_rows, diverged(tmp_path / "zenoh", zenoh_rows, memory_rows)
+    assert zenoh_rows == memory_rows, diverged(tmp_path / "zenoh", zenoh_rows, memory_rows, memory["events"], walls)
 
 
-def diverged(run: Path, got: list[str], want: list[str]) -> str:
-    """Where a Zenoh run's series first left the in-memory one, with what its nodes logged."""
+def diverged(run: Path, got: list[str], want: list[str], memory_events: list[dict], walls: tuple[float, float]) -> str:
+    """Where a Zenoh run's series first left the in-memory one, with what its nodes logged.
+
+    The first line says it all in brief (pytest's short summary, at the end of CI's output,
+    shows only that line): the row, both runs' events where they differ, and how long each
+    run took on the wall clock (a run far slower than usual points at the machine), and
+    what the Zenoh run's nodes logged first."""
     first = next((i for i, (a, b) in enumerate(zip(got, want)) if a != b), min(len(got), len(want)))
-    lines = [f"timeseries differ from row {first} of {len(want)}: {got[first:first + 1]} != {want[first:first + 1]}"]
     metrics = json.loads((run / "metrics.json").read_text())
+    brief = f"timeseries differ from row {first} of {len(want)} (zenoh {len(got)})"
+    if metrics["events"] != memory_events:
+        brief += f"; events zenoh {metrics['events']} != memory {memory_events}"
+    brief += f"; wall s: zenoh {walls[0]:.0f}, memory {walls[1]:.0f}; zenoh rejected {metrics['rejected']}"
+    logged = {log.stem: log.read_text().splitlines()[:4] for log in sorted((run / "logs").glob("*.log"))}
+    brief += f"; zenoh logs (first lines): { {name: said for name, said in logged.items() if said} }"
+    lines = [brief, f"row: {got[first:first + 1]} != {want[first:first + 1]}"]
     lines.append(f"events: {metrics['events']}")
     lines.append(f"wall_time: {metrics['wall_time']}; rejected: {metrics['rejected']}")
     for log in sorted((run / "logs").glob("*.log")):
