@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -64,14 +65,18 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
     return states, obstacles, peers
 
 
-def worker(step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False, unwind: bool = False) -> dict:
+def worker(
+    step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False, unwind: bool = False, hard: bool = False
+) -> dict:
     """Time decisions at one prediction step in this process; return the numbers.
 
     follower: a follower's decision instead ("track"): a slot track for f5, which also adds
     the slower held thrust levels, from 4000 r/min: 55 of eq. 5-7 (the top of the thrust axis) plus 33 slower, 88 candidates.
     colregs: the COLREGs term on (weight 1), with a target ship head-on 400 m ahead at 8 m/s
     besides the 3 movers (which are target ships too). unwind: a follower deep in a one-way
-    turn (`vessel_agent.turning`), every rudder step also weighed as a ramp."""
+    turn (`vessel_agent.turning`), every rudder step also weighed as a ramp. hard: a follower
+    whose last rudder command is 20 deg, so that easing the helm to 0 is beyond one interval's
+    reach and its candidates (`control_set.easing`, 9 of them) are in the decision."""
     t_start = time.perf_counter()
     import numpy as np
 
@@ -89,7 +94,7 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
         c = dataclasses.replace(c, weights=dataclasses.replace(c.weights, colregs=1.0))
         obstacles = np.vstack([obstacles, [400.0, 5.0, 20.0, -8.0, 0.0]])
     target = np.array([1500.0, 0.0])
-    last = (0.0, 4000.0) if follower else (0.0, 3000.0)
+    last = ((math.radians(20.0) if hard else 0.0), 4000.0) if follower else (0.0, 3000.0)
     steps = int(round(c.horizon / step))
     ref = np.c_[np.linspace(0.0, 9.5 * c.horizon, steps + 1), np.full(steps + 1, 20.0)] if follower else None
 
@@ -118,7 +123,8 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
         coarse = rollout(x0, cmds, p, c.horizon, step)[:, -1]
         error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
     return {
-        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else "") + (f", unwinding: {first.candidates} candidates" if unwind else ""),
+        "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else "") + (f", unwinding: {first.candidates} candidates" if unwind else "")
+        + (f", helm hard over: {first.candidates} candidates" if hard else ""),
         "step": step,
         "candidates": first.candidates,
         "median_ms": float(np.median(samples)) * 1e3,
@@ -134,7 +140,15 @@ def worker(step: float, decisions: int, warmup: int, follower: bool = False, col
 
 
 def spawn(
-    step: float, numba: bool, decisions: int, warmup: int, cache_dir: str, follower: bool = False, colregs: bool = False, unwind: bool = False
+    step: float,
+    numba: bool,
+    decisions: int,
+    warmup: int,
+    cache_dir: str,
+    follower: bool = False,
+    colregs: bool = False,
+    unwind: bool = False,
+    hard: bool = False,
 ) -> dict:
     """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
@@ -143,6 +157,7 @@ def spawn(
         env["FLEET_NO_NUMBA"] = "1"
     cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
     cmd += (["--follower"] if follower else []) + (["--colregs"] if colregs else []) + (["--unwind"] if unwind else [])
+    cmd += ["--hard"] if hard else []
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -162,6 +177,7 @@ def main(decisions: int, warmup: int) -> int:
             if step == STEPS[0]:
                 rows.append(spawn(step, True, decisions, warmup, step_cache, colregs=True))
                 rows.append(spawn(step, True, decisions, warmup, step_cache, True, unwind=True))
+                rows.append(spawn(step, True, decisions, warmup, step_cache, True, hard=True))
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
     print(
@@ -195,9 +211,10 @@ if __name__ == "__main__":
     parser.add_argument("--follower", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--colregs", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--unwind", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--hard", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
         os.sched_setaffinity(0, {0})
-        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs, args.unwind)))
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs, args.unwind, args.hard)))
         sys.exit(0)
     sys.exit(main(args.decisions, args.warmup))

@@ -127,12 +127,21 @@ def near_peers(peers: list[Peer], position: np.ndarray, reach: float, horizon: f
     return near or [peers[int(np.argmin(gaps))]]
 
 
-def predict(state: np.ndarray, cmds: np.ndarray, p: VesselModel, c: Controller, interval: float, ramp_from: float | None, rudder_bias: float) -> np.ndarray:
+def predict(
+    state: np.ndarray,
+    cmds: np.ndarray,
+    p: VesselModel,
+    c: Controller,
+    interval: float,
+    ramp_from: float | None,
+    rudder_bias: float,
+    until: np.ndarray | None = None,
+) -> np.ndarray:
     """The rollouts of candidates held (ramp_from None) or ramped from the last rudder command
-    (`fleet.core.model.steering_ramp`): (K, S+1, 9)."""
+    (`fleet.core.model.steering_ramp`), up to `until` when given: (K, S+1, 9)."""
     if rudder_bias == 0.0:
-        return rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval)
-    return drift_estimate.biased_rollout(state, cmds, p, c, ramp_from, interval, rudder_bias)
+        return rollout(state, cmds, p, c.horizon, c.prediction_step, ramp_from, interval, ramp_until=until)
+    return drift_estimate.biased_rollout(state, cmds, p, c, ramp_from, interval, rudder_bias, until)
 
 
 def rollouts(
@@ -157,6 +166,11 @@ def rollouts(
         ramps = grid[grid[:, 0] != last[0]]  # the grid's rudder steps again; a zero step ramps nowhere: it is held already
         cmds = np.concatenate([cmds, ramps])
         traj = np.concatenate([traj, predict(state, ramps, p, c, interval, last[0], rudder_bias)])
+    if slower and ramp_from is None and len(c.steer_to):
+        eases, until = control_set.easing(last[0], grid, p, c, interval)
+        if len(eases):
+            cmds = np.concatenate([cmds, eases])
+            traj = np.concatenate([traj, predict(state, eases, p, c, interval, last[0], rudder_bias, until)])
     return cmds, traj
 
 
@@ -225,7 +239,7 @@ def decide(
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)
     if reference is not None and c.heading_window < np.pi:
-        keep = cost.heading_window(traj, reference, keep, scores["safety"], c.heading_window)
+        keep = cost.heading_window(traj, reference, keep, scores["safety"], c.heading_window, c.window_slack, c.window_clear)
     j = terms.combine(scores, objective.weights, keep)
     best, fallback = cost.choose(j, keep, scores["safety"], scores["rapidity"])
     return Decision(

@@ -51,3 +51,25 @@ def slower(delta: float, n: float, p: VesselModel, c: Controller, interval: floa
     grid[:, :, 0] = deltas[:, None]
     grid[:, :, 1] = rpms[None, :]
     return grid.reshape(-1, 2)
+
+
+def easing(delta: float, grid: np.ndarray, p: VesselModel, c: Controller, interval: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rudder candidates that move to each of `c.steer_to` at the rate limit and then hold it,
+    with every thrust level of the grid: the commands (K', 2) (each one interval's full step
+    towards its goal, as eq. 5 allows) and the goals (K',) rad, for `model.steering_ramp`.
+
+    Not in the paper: a held candidate (eq. 5) keeps the rudder within one interval's rate of
+    the last command for the whole horizon, so a vessel turning hard can only choose among hard
+    turns; these stand for "ease the helm to this angle and steady". Only goals further than
+    one interval's rate from the last command are added (the nearer are held candidates already).
+    """
+    reach = np.floor(p.delta_rate * interval / c.delta_step + 1e-9) * c.delta_step
+    goals = np.clip(np.array([g for g in c.steer_to if abs(g - delta) > reach + 1e-9]), -p.max_delta, p.max_delta)
+    if len(goals) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    speeds = np.unique(grid[:, 1])
+    first = delta + np.sign(goals - delta) * reach
+    cmds = np.empty((len(goals), len(speeds), 2))
+    cmds[:, :, 0] = first[:, None]
+    cmds[:, :, 1] = speeds[None, :]
+    return cmds.reshape(-1, 2), np.repeat(goals, len(speeds))

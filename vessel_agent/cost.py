@@ -80,27 +80,44 @@ def tracking(traj: np.ndarray, reference: np.ndarray, scale: float) -> np.ndarra
     return scale / (scale + gap.mean(axis=1))
 
 
-def heading_window(traj: np.ndarray, reference: np.ndarray, keep: np.ndarray, safety: np.ndarray, width: float) -> np.ndarray:
+def heading_window(
+    traj: np.ndarray,
+    reference: np.ndarray,
+    keep: np.ndarray,
+    safety: np.ndarray,
+    width: float,
+    slack: float = 0.0,
+    clear: float = np.inf,
+) -> np.ndarray:
     """The kept candidates whose rollout ends heading within `width` rad of the slot's course,
-    when that costs no safety; else `keep` unchanged (not in the paper).
+    the heading followed round the whole rollout, when that costs no safety; else `keep`
+    unchanged (not in the paper).
 
     traj: (K, S+1, 9); reference: (S+1, 2) the slot's predicted track (f5); keep: (K,) bool
     after eq. 9; safety: (K,) f2. A follower whose slot is astern or across its bow (the
     leader slowed or turned towards it, the formation is changing sides) otherwise finds its
     best candidate in turning round for the slot: f1 and f5 reward pointing at it and being
     near it at the horizon's end, and a held turn through a full circle can end nearer than
-    slowing does. Inside the window it slows (the follower's slower levels) or crosses
-    over in an S. The window gives way, whole, when its best f2 is below the best kept
-    candidate's: a loop that a hazard forces is still there. A slot that moves less than
-    0.5 m in the last step (an end slot, a stopped leader) has no course, and no window.
+    slowing does. The heading at the end is the present one against the slot's course plus
+    every turn of the rollout (unwrapped), so a candidate that goes round through the back
+    ends far outside, however it ends pointing. When no kept candidate can end inside (the
+    follower is turned away already), the window widens to the least such offset plus
+    `slack` rad: the follower turns back the short way. Inside it slows (the slower levels)
+    or crosses over in an S. The window gives way, whole, when its best f2 is below the best
+    kept candidate's and below `clear` m: a loop that a hazard forces is still there, but an
+    obstacle 150 m off, which leaves every candidate a slightly different f2, does not open
+    the window to a circle. A slot that moves less than 0.5 m in the last step (an end slot,
+    a stopped leader) has no course, and no window.
     """
     step = reference[-1] - reference[-2]
-    if float(np.hypot(step[0], step[1])) < 0.5:
+    if float(np.hypot(step[0], step[1])) < 0.5 or not keep.any():
         return keep
     course = float(np.arctan2(step[1], step[0]))
-    off = angle_between(traj[:, -1, PSI], course)
-    inside = keep & (off <= width)
-    if not inside.any() or safety[inside].max() < safety[keep].max() - 1e-9:
+    turned = np.remainder(np.diff(traj[:, :, PSI], axis=1) + np.pi, 2.0 * np.pi) - np.pi  # (K, S) each step's turn
+    now = float(np.remainder(traj[0, 0, PSI] - course + np.pi, 2.0 * np.pi) - np.pi)
+    off = np.abs(now + turned.sum(axis=1))
+    inside = keep & (off <= max(width, float(off[keep].min()) + slack))
+    if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
         return keep
     return inside
 

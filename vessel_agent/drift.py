@@ -87,7 +87,14 @@ def over_ground(state: np.ndarray, drift: tuple[float, float]) -> tuple[float, f
 
 
 def biased_rollout(
-    state: np.ndarray, cmds: np.ndarray, p: VesselModel, c: Controller, ramp_from: float | None, interval: float, bias: float
+    state: np.ndarray,
+    cmds: np.ndarray,
+    p: VesselModel,
+    c: Controller,
+    ramp_from: float | None,
+    interval: float,
+    bias: float,
+    ramp_until: np.ndarray | None = None,
 ) -> np.ndarray:
     """`model.rollout` of the candidates with the rudder (command and gear) turned by `bias`
     rad: the candidates as they will turn with the missed yaw moment. -> (K, S+1, 9), the
@@ -98,6 +105,7 @@ def biased_rollout(
     shifted[:, 0] += bias
     wide = dataclasses.replace(p, max_delta=p.max_delta + abs(bias))  # the bias may not be clipped away
     ramp = None if ramp_from is None else ramp_from + bias
-    traj = rollout(x0, shifted, wide, c.horizon, c.prediction_step, ramp, interval)
+    until = None if ramp_until is None else ramp_until + bias
+    traj = rollout(x0, shifted, wide, c.horizon, c.prediction_step, ramp, interval, ramp_until=until)
     traj[:, :, DR] -= bias
     return traj

@@ -53,6 +53,7 @@ class Unit:
 SI = Unit("SI", "", lambda x: x)  # metres, seconds, kilograms: the file holds what the field holds
 DEG = Unit("deg", "_deg", math.radians)  # degrees in the file, radians in the field
 RPM = Unit("r/min", "", lambda x: x)  # r/min in the file and in the field
+DEGS = Unit("deg", "_deg", lambda xs: tuple(math.radians(x) for x in xs))  # a list of angles
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,6 +80,11 @@ def integer(expected: str, ok: Callable[[int], bool], default: Any = MISSING) ->
 
 def interval(check: Check = ANY, strict: bool = True, default: Any = MISSING) -> Rule:
     return Rule(lambda t, key: t.interval(key, rule=check, strict=strict), default=default)
+
+
+def angles(check: Check) -> Rule:
+    """A list of angles in degrees (any length, empty too), each passing `check`."""
+    return Rule(lambda t, key: t.numbers(key, None, MISSING, check, "a list of angles in degrees"), DEGS)
 
 
 def choice(*options: str) -> Rule:
@@ -189,7 +195,10 @@ RULES: dict[type, dict[str, Rule]] = {
         "change_stagger": number(NON_NEGATIVE),
         "change_ahead": number(POSITIVE),
         "heading_window": number(_in(0, 180, "(]"), DEG),
+        "window_slack": number(_in(0, 360, "[]"), DEG),
+        "window_clear": number(NON_NEGATIVE),
         "unwind_after": number(_in(0, 360, "(]"), DEG),
+        "steer_to": angles(_in(-90, 90, "()")),
         "colregs": table("a table of COLREGs term settings"),
         "estimate_current": FLAG,
         "estimate_time": number(POSITIVE),

@@ -142,14 +142,14 @@ class Table:
             raise self.error(name, expected, item)
         return item
 
-    def numbers(self, name: str, count: int, default: Any, rule: Check, what: str) -> Any:
-        """A list of `count` numbers, each passing `rule`, as a tuple of floats."""
+    def numbers(self, name: str, count: int | None, default: Any, rule: Check, what: str) -> Any:
+        """A list of `count` numbers (None: any number of them), each passing `rule`, as a tuple of floats."""
         each = rule.expected.replace("a number", "each", 1)
         expected = what + (f" ({each})" if rule is not ANY else "")
         if name not in self.data:
             return self.raw(name, default, expected)
         item = self.raw(name)
-        if not isinstance(item, list) or len(item) != count or not all(is_number(x, rule) for x in item):
+        if not isinstance(item, list) or count not in (None, len(item)) or not all(is_number(x, rule) for x in item):
             raise self.error(name, expected, item)
         return tuple(float(x) for x in item)
 

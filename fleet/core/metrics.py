@@ -33,8 +33,10 @@ def spread(values: np.ndarray, digits: int = 4) -> dict[str, float] | None:
 
 
 def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, leader_gap: np.ndarray) -> np.ndarray:
-    """Which ticks are open water (docs/spec.md, "Metrics"): quiet for 30 s, no formation change, leader far
-    from its goal. times: (T,); d_by_tick: (T,) the least D over vessels; leader_gap: (T,) m."""
+    """Which ticks are open water (docs/spec.md, "Metrics"): quiet for 30 s, leader far from its goal, and
+    with `formation = "paper"` no formation change (eq. 21's 20 s exchange cannot be sailed; "track"
+    stretches a change to what the followers can do, and E follows that slot, so a change is judged
+    like any tick). times: (T,); d_by_tick: (T,) the least D over vessels; leader_gap: (T,) m."""
     d_r = scenario.controller.safety_range
     busy = d_by_tick < d_r - 1e-9
     last_busy = -math.inf
@@ -43,7 +45,8 @@ def open_water(scenario: Scenario, times: np.ndarray, d_by_tick: np.ndarray, lea
         if busy[n]:
             last_busy = t
         quiet[n] = t - last_busy >= OPEN_WATER_QUIET and t >= OPEN_WATER_QUIET
-    return quiet & ~changing(scenario, times) & (leader_gap > OPEN_WATER_GOAL_GAP)
+    steady = ~changing(scenario, times) if scenario.controller.formation == "paper" else True
+    return quiet & steady & (leader_gap > OPEN_WATER_GOAL_GAP)
 
 
 def changing(scenario: Scenario, times: np.ndarray) -> np.ndarray:

@@ -100,7 +100,14 @@ def steering_angle(
 
 
 def steering_ramp(
-    dr0: float, drd0: float, delta_from: float, delta_cmd: np.ndarray, t: np.ndarray, interval: float, p: VesselModel
+    dr0: float,
+    drd0: float,
+    delta_from: float,
+    delta_cmd: np.ndarray,
+    t: np.ndarray,
+    interval: float,
+    p: VesselModel,
+    until: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gear angle and rate at times t when each candidate keeps steering at its own rate.
 
@@ -109,6 +116,8 @@ def steering_ramp(
     (clipped to +-max_delta), so that a candidate stands for a turn that keeps tightening
     or easing, not one frozen at its first setting. The gear follows the piecewise-constant
     command exactly, interval by interval. delta_cmd: (K,); t: (J,) -> two (K, J) arrays.
+    until: (K,) rad where each candidate's command stops and is held (a turn that eases off
+    to `until` at the rate and then steadies), or None (on to the rudder's limit).
     """
     step = delta_cmd - delta_from
     index = np.floor(t / interval + 1e-9).astype(int)  # which interval each time is in
@@ -116,33 +125,43 @@ def steering_ramp(
     e_local = gear_transition(local, p)  # (J, 2, 2)
     e_full = gear_transition(np.array([interval]), p)[0]
     count = int(index.max()) + 1
-    angle = np.empty((len(delta_cmd), len(t)))
-    rate = np.empty_like(angle)
+    low, high = np.full(len(delta_cmd), -p.max_delta), np.full(len(delta_cmd), p.max_delta)
+    if until is not None:
+        low, high = np.maximum(low, np.minimum(delta_from, until)), np.minimum(high, np.maximum(delta_from, until))
+    targets = p.steering_gain * np.clip(delta_from + step[None, :] * np.arange(1, count + 1)[:, None], low, high)  # (count, K)
+    errs, drds = np.empty_like(targets), np.empty_like(targets)  # the gear's error form at each interval's start
     err = np.full(len(delta_cmd), dr0, dtype=float)
     drd = np.full(len(delta_cmd), drd0, dtype=float)
     for i in range(count):
-        target = p.steering_gain * np.clip(delta_from + step * (i + 1), -p.max_delta, p.max_delta)
-        err = err - target  # the gear's error form at the interval's start
-        cols = index == i
-        angle[:, cols] = target[:, None] + e_local[None, cols, 0, 0] * err[:, None] + e_local[None, cols, 0, 1] * drd[:, None]
-        rate[:, cols] = e_local[None, cols, 1, 0] * err[:, None] + e_local[None, cols, 1, 1] * drd[:, None]
-        err, drd = target + e_full[0, 0] * err + e_full[0, 1] * drd, e_full[1, 0] * err + e_full[1, 1] * drd
+        err = err - targets[i]
+        errs[i], drds[i] = err, drd
+        err, drd = targets[i] + e_full[0, 0] * err + e_full[0, 1] * drd, e_full[1, 0] * err + e_full[1, 1] * drd
+    target, err, drd = (np.ascontiguousarray(a[index].T) for a in (targets, errs, drds))  # (K, J): each time's interval
+    angle = target + e_local[None, :, 0, 0] * err + e_local[None, :, 0, 1] * drd
+    rate = e_local[None, :, 1, 0] * err + e_local[None, :, 1, 1] * drd
     return np.clip(angle, -p.max_delta, p.max_delta), rate
 
 
 def actuators(
-    x0: np.ndarray, cmds: np.ndarray, p: VesselModel, t: np.ndarray, ramp_from: float | None, interval: float
+    x0: np.ndarray,
+    cmds: np.ndarray,
+    p: VesselModel,
+    t: np.ndarray,
+    ramp_from: float | None,
+    interval: float,
+    ramp_until: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Thruster speed, gear angle and gear rate of every candidate at times t: three (K, J).
 
     The thruster slews to its command and holds it; the steering command is held
-    (`ramp_from` None) or keeps its rate (`steering_ramp`, from the last command).
+    (`ramp_from` None) or keeps its rate (`steering_ramp`, from the last command, up to
+    `ramp_until` when given).
     """
     n_t = thruster_speed(np.full(len(cmds), x0[N]), cmds[:, 1], t, p)
     if ramp_from is None:
         dr_t, drd_t = steering_angle(x0[DR], x0[DRD], cmds[:, 0], t, p)
     else:
-        dr_t, drd_t = steering_ramp(x0[DR], x0[DRD], ramp_from, cmds[:, 0], t, interval, p)
+        dr_t, drd_t = steering_ramp(x0[DR], x0[DRD], ramp_from, cmds[:, 0], t, interval, p, ramp_until)
     return n_t, dr_t, drd_t
 
 
@@ -155,12 +174,15 @@ def rollout(
     ramp_from: float | None = None,
     interval: float = 1.0,
     external: np.ndarray | None = None,
+    ramp_until: np.ndarray | None = None,
 ) -> np.ndarray:
     """Predict the state under each command held for `duration` (eq. 1-3).
 
     x0: (9,) present state; cmds: (K, 2) of (delta rad, n r/min); step: s, with
     S = round(duration / step) steps -> (K, S+1, 9), index 0 being x0.
 
+    ramp_from, interval, ramp_until: the steering keeps its rate from the last command
+    instead of being held (`steering_ramp`).
     external: (3,) extra accelerations of surge, sway and yaw (force over m11, m22, m33),
     held over the call: the plant's wind load (`fleet.core.disturbance`). With it the numpy
     reference runs; without it (every prediction) nothing of the arithmetic changes.
@@ -173,7 +195,7 @@ def rollout(
     s_count = max(1, int(round(duration / step)))
     h = duration / s_count
     half = np.arange(2 * s_count + 1) * (h / 2.0)  # (2S+1,) times of every RK stage
-    n_t, dr_t, drd_t = actuators(x0, cmds, p, half, ramp_from, interval)
+    n_t, dr_t, drd_t = actuators(x0, cmds, p, half, ramp_from, interval, ramp_until)
     if external is not None:
         return _rollout_numpy(x0, h, n_t, dr_t, drd_t, p, np.asarray(external, dtype=float))
     if not kernels.AVAILABLE:

@@ -132,9 +132,17 @@ class Controller:
     # rad: in a decision that can afford it, a follower's candidates end heading within this of
     # its slot's course ("track"; pi: off; `vessel_agent.cost.heading_window`)
     heading_window: float = 1.5707963267948966  # (90 deg)
+    # rad the window widens by past the least offset any candidate can end at, for a follower
+    # turned away already (it turns back the short way)
+    window_slack: float = 0.5235987755982988  # (30 deg)
+    # m: the window gives way to a safer candidate outside it only when its own best f2 is below this
+    window_clear: float = 50.0
     # rad a follower's heading may turn one way against its leader's course before its decision
     # also weighs ramped rudder candidates (2 pi: off; `vessel_agent.turning`)
     unwind_after: float = 3.141592653589793  # (180 deg)
+    # rad: rudder angles a follower ("track") may also ease to at the rate limit and then hold
+    # (`vessel_agent.control_set.easing`); empty: off
+    steer_to: tuple[float, ...] = (0.0,)
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
     route: bool = True  # whoever leads steers along a route planned round the circles it knows

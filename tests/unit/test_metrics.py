@@ -67,7 +67,7 @@ def test_turns_say_where_each_one_way_turn_starts_and_ends():
     assert metrics.loops(psi) == 1
 
 
-def test_open_water_leaves_out_a_stretched_formation_change():
+def test_a_formation_change_is_open_water_only_where_it_can_be_sailed():
     # Test two's exchange at 120 s (20 s in the scenario) takes 66 s at change_rate 3 m/s
     from pathlib import Path
 
@@ -81,6 +81,11 @@ def test_open_water_leaves_out_a_stretched_formation_change():
     assert not changing[195]  # the first exchange is over; the second starts at 200 s
     paper = scenario_io.load(test_two, ['controller.formation="paper"'])
     assert metrics.changing(paper, times)[140] and not metrics.changing(paper, times)[141]
+    # quiet water all along, the leader far from its goal: "track" judges the stretched change
+    # (E follows its slot as it moves), the paper's 20 s exchange is left out
+    quiet, far = np.full(300, 500.0), np.full(300, 1000.0)
+    assert metrics.open_water(sc, times, quiet, far)[30:].all()
+    assert not metrics.open_water(paper, times, quiet, far)[120:141].any() and metrics.open_water(paper, times, quiet, far)[141:200].all()
 
 
 def test_stuck_is_twenty_seconds_below_a_metre_a_second_short_of_the_end_area():
