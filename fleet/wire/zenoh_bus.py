@@ -448,7 +448,8 @@ def run_router(
     gone_grace: float = 3.0,
     connect: Sequence[str] = (),
 ) -> None:
-    """Run a router until stop_event is set (`fleet router`); always closes the session.
+    """Run a router until stop_event is set (`fleet router`); always closes the session (a
+    close that fails, as a router cut off from the network may, is logged, not raised).
 
     until_gone: a liveliness key expression; the router also stops once a token matching
     it has appeared and stayed gone for `gone_grace` s (`fleet router --until-done RUN`: when
@@ -480,6 +481,11 @@ def run_router(
             if time.monotonic() - gone_at[0] >= gone_grace:
                 stop_event.set()  # the node it was waiting for has come and gone
     finally:
-        if watcher is not None:
-            watcher.undeclare()
-        session.close()
+        # A router cut off from the network may not close in time (Zenoh raises "close
+        # operation timed out"): it is leaving anyway, and its exit must not read as a crash.
+        try:
+            if watcher is not None:
+                watcher.undeclare()
+            session.close()
+        except Exception as exc:
+            log.warning("router: closing the Zenoh session failed: %s", exc)
