@@ -42,6 +42,7 @@ NAME = "world-sim"
 # rejections), and how often it sends the final tick again meanwhile (`world_sim.sim_node.collect_stats`)
 STATS_WAIT, STATS_ASK = 10.0, 0.5
 SLOW_FAULT = 5.0  # s: a fault that takes longer than this to take effect is logged (a sign of a link in trouble)
+ANNOUNCE_AGAIN = 1.0  # s between announcements of a fault that has not taken effect yet
 
 
 class StartupError(RuntimeError):
@@ -157,16 +158,24 @@ class Simulator:
                 raise StartupError(f"nodes did not come up within {self.startup_timeout:.0f} s: {', '.join(missing or unheard(self, self.agent_ids))}")
             self.poll(0.1)
 
-    def emit(self, kind: str, **data: object) -> None:
-        """Record an event and tell the run (the launcher acts on process faults)."""
+    def emit(self, kind: str, **data: object) -> Callable[[], None]:
+        """Record an event and tell the run (the launcher acts on process faults); returns
+        what publishes the same event again (a fault is announced until it takes effect)."""
         self.world.events.append({"t": self.world.t, "kind": kind, **data})
-        self.bus.publish(self.keys.events, messages.Event(sender=NAME, t=self.world.t, kind=kind, data=dict(data)))
+        event = messages.Event(sender=NAME, t=self.world.t, kind=kind, data=dict(data))
+        self.bus.publish(self.keys.events, event)
+        return lambda: self.bus.publish(self.keys.events, event)
 
-    def wait_token(self, vessel: str, up: bool, timeout: float) -> bool:
+    def wait_token(self, vessel: str, up: bool, timeout: float, again: Callable[[], None] | None = None) -> bool:
         """Wait until an agent's liveliness is as wanted (a fault has taken effect); one
-        coming back must also hear every live agent, or it would miss their reports."""
-        started = time.monotonic()
+        coming back must also hear every live agent, or it would miss their reports.
+        again: announces the fault once more, every ANNOUNCE_AGAIN s while it waits (an
+        announcement lost on the way leaves the fault unplayed; the launcher plays it once)."""
+        started = announced = time.monotonic()
         while (vessel in self.alive) != up or (up and not linked(self, vessel)):
+            if again is not None and time.monotonic() - announced > ANNOUNCE_AGAIN:
+                again()
+                announced = time.monotonic()
             if time.monotonic() - started > timeout:
                 gaps = "; ".join(unheard(self, (vessel,))) if up and vessel in self.alive else "its token"
                 log.warning("world-sim: %s did not %s within %.0f s (%s)", vessel, "come back" if up else "go", timeout, gaps)
@@ -188,14 +197,14 @@ class Simulator:
                 self.faulted.add(fault.vessel)  # its token's going is the fault's doing: no grace
                 if fault.vessel in self.barrier.doubtful and self.barrier.down(fault.vessel, at_once=True):
                     self.lose(fault.vessel)
-                self.emit("fault", vessel=fault.vessel, fault=fault.kind, duration=fault.duration)
-                self.wait_token(fault.vessel, up=False, timeout=15.0)
+                again = self.emit("fault", vessel=fault.vessel, fault=fault.kind, duration=fault.duration)
+                self.wait_token(fault.vessel, up=False, timeout=15.0, again=again)
                 wait_unheard(self, fault.vessel, timeout=15.0)
                 self.faulted.discard(fault.vessel)
                 self.fault_stage[i] = 1 if fault.kind in ("pause", "restart") else 2
             elif stage == 1 and t >= fault.at + fault.duration - 1e-9:
-                self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
-                if self.wait_token(fault.vessel, up=True, timeout=60.0):
+                again = self.emit("fault", vessel=fault.vessel, fault="resume" if fault.kind == "pause" else "rejoin")
+                if self.wait_token(fault.vessel, up=True, timeout=60.0, again=again):
                     self.barrier.rejoining.add(fault.vessel)
                 self.fault_stage[i] = 2
 

@@ -3,7 +3,9 @@
 The simulator announces each fault when its clock reaches it (so a lockstep run repeats
 exactly); the announcement is only a trigger. It is played when it names a fault of the
 scenario (same vessel, kind and time), not played before, at a time the clock has reached;
-anything else is dropped and counted (metrics.json `rejected.launcher`).
+anything else is dropped and counted (metrics.json `rejected.launcher`). The simulator
+announces a fault again until it has taken effect (an announcement can be lost on the
+way): a repeat of one already played is ignored, and not counted.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ class FaultPlan:
                 self.pending.append((f.vessel, "resume" if f.kind == "pause" else "rejoin", f.at + f.duration))
         self.clock = 0.0  # the newest simulated time the simulator's clock has shown
         self.rejected: Counter[str] = Counter()
+        self.played: set[tuple[str, str, float]] = set()
 
     def hear_tick(self, sender: str, t: float) -> None:
         """A tick on the clock: only the simulator's move it."""
@@ -51,6 +54,9 @@ class FaultPlan:
                     self.rejected["fault_time"] += 1
                     return None
                 del self.pending[i]
+                self.played.add((v, w, at))
                 return vessel, what
+        if any(v == vessel and w == what and at - 1e-6 <= t < at + self.interval - 1e-9 for v, w, at in self.played):
+            return None  # announced again while it took effect: played once already
         self.rejected["fault_unplanned"] += 1
         return None

@@ -20,9 +20,15 @@ class EventLog:
         self.bus_events: set[tuple[str, str]] = set()  # (kind, vessel) the bus has reported
         self.tasks_started: set[int] = set()
         self.lost: list[tuple[float, str]] = []  # agents whose token dropped: (t, vessel)
+        self.told: set[str] = set()  # every event logged, as (t, kind, data): the simulator repeats a fault's
 
     def heard(self, ev: messages.Event) -> None:
-        """An event on the bus, as text."""
+        """An event on the bus, as text; the same event again (a fault announced until it
+        takes effect) is logged once."""
+        said = repr((ev.t, ev.kind, sorted(ev.data.items())))
+        if said in self.told:
+            return
+        self.told.add(said)
         vessel = str(ev.data.get("vessel", ""))
         self.bus_events.add((ev.kind, vessel))
         if ev.kind == "formation_change":

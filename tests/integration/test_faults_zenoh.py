@@ -46,7 +46,9 @@ def test_faults_over_zenoh_match_memory(tmp_path, overrides):
     walls = (halfway - started, time.monotonic() - halfway)
     zenoh_rows = (tmp_path / "zenoh" / "timeseries.csv").read_text().splitlines()
     memory_rows = (tmp_path / "memory" / "timeseries.csv").read_text().splitlines()
-    assert zenoh_rows == memory_rows, diverged(tmp_path / "zenoh", zenoh_rows, memory_rows, memory["events"], walls)
+    # a bool, not the lists: pytest's own diff of two 900-line lists ran for 20 min and more
+    same = zenoh_rows == memory_rows
+    assert same, diverged(tmp_path / "zenoh", zenoh_rows, memory_rows, memory["events"], walls)
 
 
 def diverged(run: Path, got: list[str], want: list[str], memory_events: list[dict], walls: tuple[float, float]) -> str:

@@ -65,9 +65,12 @@ def test_the_fault_plan_plays_only_the_scenarios_faults_once_when_the_clock_is_t
     assert plan.admit("intruder", 80.0, {"vessel": "follower1", "fault": "pause"}) is None
     assert plan.admit("world-sim", 80.0, {"vessel": "leader", "fault": "kill"}) is None
     assert plan.admit("world-sim", 80.0, {"vessel": "follower1", "fault": "pause"}) == ("follower1", "pause")
-    assert plan.admit("world-sim", 80.0, {"vessel": "follower1", "fault": "pause"}) is None  # played already
+    # announced again while it takes effect (a first announcement may be lost): played once, not counted
+    assert plan.admit("world-sim", 80.0, {"vessel": "follower1", "fault": "pause"}) is None
+    assert plan.admit("world-sim", 90.0, {"vessel": "follower1", "fault": "pause"}) is None  # not at its time: counted
     plan.hear_tick("intruder", 99.0)  # a forged clock moves nothing
     assert plan.admit("world-sim", 100.0, {"vessel": "follower1", "fault": "resume"}) is None
     plan.hear_tick("world-sim", 99.0)
     assert plan.admit("world-sim", 100.0, {"vessel": "follower1", "fault": "resume"}) == ("follower1", "resume")
+    assert plan.admit("world-sim", 100.0, {"vessel": "follower1", "fault": "resume"}) is None
     assert plan.rejected == {"fault_sender": 1, "fault_unplanned": 2, "fault_time": 1}
