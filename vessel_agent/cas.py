@@ -156,22 +156,23 @@ def rollouts(
     unwind: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The control set (K, 2) and its rollouts (K, S+1, 9): eq. 5-7's grid, with the slower
-    thrust levels (`slower`: a follower tracking its slot) and, with `unwind`, every rudder
-    step again as a ramp that keeps its rate (see `decide`)."""
+    thrust levels and the eased helm (`slower`: a follower tracking its slot,
+    `control_set.easing`) and, with `unwind`, every rudder step again as a ramp that keeps its
+    rate (see `decide`)."""
     grid = control_set.candidates(last[0], last[1], p, c, interval, n_max)
     cmds = np.concatenate([grid, control_set.slower(last[0], last[1], p, c, interval, c.speed_levels)]) if slower else grid
     ramp_from = last[0] if c.steering == "ramp" else None
-    traj = predict(state, cmds, p, c, interval, ramp_from, rudder_bias)
-    if unwind and ramp_from is None:
-        ramps = grid[grid[:, 0] != last[0]]  # the grid's rudder steps again; a zero step ramps nowhere: it is held already
-        cmds = np.concatenate([cmds, ramps])
-        traj = np.concatenate([traj, predict(state, ramps, p, c, interval, last[0], rudder_bias)])
-    if slower and ramp_from is None and len(c.steer_to):
-        eases, until = control_set.easing(last[0], grid, p, c, interval)
+    sets = [(cmds, predict(state, cmds, p, c, interval, ramp_from, rudder_bias))]
+    if ramp_from is None:  # with steering = "ramp" every candidate ramps already
+        if unwind:
+            ramps = grid[grid[:, 0] != last[0]]  # the grid's rudder steps again; a zero step ramps nowhere: it is held already
+            sets.append((ramps, predict(state, ramps, p, c, interval, last[0], rudder_bias)))
+        eases, until = control_set.easing(last[0], grid, p, c, interval) if slower else (np.zeros((0, 2)), None)
         if len(eases):
-            cmds = np.concatenate([cmds, eases])
-            traj = np.concatenate([traj, predict(state, eases, p, c, interval, last[0], rudder_bias, until)])
-    return cmds, traj
+            sets.append((eases, predict(state, eases, p, c, interval, last[0], rudder_bias, until)))
+    if len(sets) == 1:
+        return sets[0]
+    return np.concatenate([s[0] for s in sets]), np.concatenate([s[1] for s in sets])
 
 
 def decide(

@@ -7,9 +7,14 @@ import numpy as np
 from fleet.core.params import Controller, VesselModel
 
 
+def steps_within(rate: float, interval: float, step: float) -> int:
+    """How many steps of `step` one interval at `rate` reaches (eq. 6)."""
+    return int(np.floor(rate * interval / step + 1e-9))
+
+
 def axis(centre: float, rate: float, interval: float, step: float, low: float, high: float) -> np.ndarray:
     """Values centre + j*step for |j*step| <= rate*interval, clipped to [low, high] (eq. 5-6)."""
-    reach = int(np.floor(rate * interval / step + 1e-9))
+    reach = steps_within(rate, interval, step)
     values = centre + step * np.arange(-reach, reach + 1)
     return np.unique(np.clip(values, low, high))
 
@@ -63,7 +68,7 @@ def easing(delta: float, grid: np.ndarray, p: VesselModel, c: Controller, interv
     turns; these stand for "ease the helm to this angle and steady". Only goals further than
     one interval's rate from the last command are added (the nearer are held candidates already).
     """
-    reach = np.floor(p.delta_rate * interval / c.delta_step + 1e-9) * c.delta_step
+    reach = steps_within(p.delta_rate, interval, c.delta_step) * c.delta_step
     goals = np.clip(np.array([g for g in c.steer_to if abs(g - delta) > reach + 1e-9]), -p.max_delta, p.max_delta)
     if len(goals) == 0:
         return np.zeros((0, 2)), np.zeros(0)

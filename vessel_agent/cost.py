@@ -20,6 +20,11 @@ def angle_between(a: np.ndarray | float, b: np.ndarray | float) -> np.ndarray:
     return np.abs(np.angle(np.exp(1j * (np.asarray(a) - b))))
 
 
+def signed(a: np.ndarray | float) -> np.ndarray:
+    """a wrapped to [-pi, pi), rad (element-wise)."""
+    return np.remainder(np.asarray(a) + np.pi, 2.0 * np.pi) - np.pi
+
+
 def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
     """f1 = pi - theta at the end of each rollout (eq. 8): (K, S+1, 9), (2,) -> (K,).
 
@@ -113,9 +118,8 @@ def heading_window(
     if float(np.hypot(step[0], step[1])) < 0.5 or not keep.any():
         return keep
     course = float(np.arctan2(step[1], step[0]))
-    turned = np.remainder(np.diff(traj[:, :, PSI], axis=1) + np.pi, 2.0 * np.pi) - np.pi  # (K, S) each step's turn
-    now = float(np.remainder(traj[0, 0, PSI] - course + np.pi, 2.0 * np.pi) - np.pi)
-    off = np.abs(now + turned.sum(axis=1))
+    turned = signed(np.diff(traj[:, :, PSI], axis=1))  # (K, S) each step's turn
+    off = np.abs(float(signed(traj[0, 0, PSI] - course)) + turned.sum(axis=1))
     inside = keep & (off <= max(width, float(off[keep].min()) + slack))
     if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
         return keep

@@ -38,6 +38,10 @@ class FaultPlan:
         if sender == SIMULATOR:
             self.clock = max(self.clock, t)
 
+    def names(self, at: float, t: float) -> bool:
+        """Whether an announcement at t is of the fault planned at `at`: the first tick at or after it."""
+        return at - 1e-6 <= t < at + self.interval - 1e-9
+
     def due(self, t: float) -> bool:
         """Whether the simulator's clock, as heard here, has reached an announcement at t."""
         return t <= self.clock + self.interval + 1e-6
@@ -49,14 +53,14 @@ class FaultPlan:
             self.rejected["fault_sender"] += 1
             return None
         for i, (v, w, at) in enumerate(self.pending):
-            if v == vessel and w == what and at - 1e-6 <= t < at + self.interval - 1e-9:  # the first tick at or after it
+            if (v, w) == (vessel, what) and self.names(at, t):
                 if not (self.clock - CLOCK_SLACK * self.interval <= t and self.due(t)):
                     self.rejected["fault_time"] += 1
                     return None
                 del self.pending[i]
                 self.played.add((v, w, at))
                 return vessel, what
-        if any(v == vessel and w == what and at - 1e-6 <= t < at + self.interval - 1e-9 for v, w, at in self.played):
+        if any((v, w) == (vessel, what) and self.names(at, t) for v, w, at in self.played):
             return None  # announced again while it took effect: played once already
         self.rejected["fault_unplanned"] += 1
         return None

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from fleet.core.params import PD
+from vessel_agent.route import off_route
 
 # the leader's motion here is its true one, the bound's is the follower's estimate of it
 # (its report, one tick old, moved on along its plan): a metre apart at most in these runs
@@ -22,16 +23,6 @@ ESTIMATE = 1.0
 
 
 WAKE = 5.0  # m: a sub-target this near the leader's past track is on its wake (the follower's view of it)
-
-
-def off_track(track: np.ndarray, point: np.ndarray) -> float:
-    """How far a point is from a polyline (N, 2), m."""
-    if len(track) == 1:
-        return float(np.hypot(*(track[0] - point)))
-    a, b = track[:-1], track[1:]
-    ab = b - a
-    share = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0.0, 1.0)
-    return float(np.hypot(*(a + share[:, None] * ab - point).T).min())
 
 
 def jumps(run_dir, follower: str, leader: str, until: float) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +36,7 @@ def jumps(run_dir, follower: str, leader: str, until: float) -> tuple[np.ndarray
     f, lead = track[follower], track[leader]
     keep = f[:, 0] <= until
     moved = np.diff(f[keep, 3:5], axis=0) - np.diff(lead[keep, 1:3], axis=0)
-    on = np.array([off_track(lead[: i + 1, 1:3], f[i, 3:5]) <= WAKE for i in range(int(keep.sum()))])
+    on = np.array([off_route(lead[: i + 1, 1:3], f[i, 3:5]) <= WAKE for i in range(int(keep.sum()))])
     return np.hypot(moved[:, 0], moved[:, 1]), on[:-1] | on[1:]
 
 
