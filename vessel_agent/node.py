@@ -276,6 +276,7 @@ class Agent:
         for mode in out.peer_modes.values():
             self.counters[f"peer_{mode}"] += 1
         self.counters["fallback"] += int(out.fallback)
+        self.counters["backing"] += int(out.backing)  # ticks backing out of a wedge (`escape`)
         x = snap.state
         # over ground when the vessel estimates its drift; else through the water, as the paper
         crs, spd = (course(x), speed(x)) if out.drift is None else drift_estimate.over_ground(x, out.drift)

@@ -17,16 +17,17 @@ What a vessel knows of a peer, best first (docs/paper-notes.md, "Sec. IV-C"):
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from fleet.core import geometry
 from fleet.core import groups as fleet_groups
-from fleet.core.model import PSI, X, Y, rollout
-from fleet.core.params import Controller, Scenario, Slot, Task, Vessel
+from fleet.core.model import PSI, X, Y, rollout, steady_surge
+from fleet.core.params import Controller, Scenario, Slot, Task, Vessel, VesselModel
 from fleet.core.report import Report, usable
-from vessel_agent import colregs, formation, groups, lead, route, subtarget, turning
+from vessel_agent import colregs, escape, formation, groups, lead, route, subtarget, turning
 from vessel_agent import drift as drift_estimate
 from vessel_agent.cas import Decision, decide
 from vessel_agent.peers import Contact, held, peer_view
@@ -66,6 +67,7 @@ class Memory:
     encounters: tuple[colregs.Encounter, ...] = ()  # the target ships met, with the COLREGs term on
     turn: turning.Turn = field(default_factory=turning.Turn)  # follower: its one-way turn against the leader's course
     aim: subtarget.Memory = field(default_factory=subtarget.Memory)  # follower: its sub-target last tick (`subtarget`)
+    wedge: escape.Wedge = field(default_factory=escape.Wedge)  # slow by land, backing out (`escape`)
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,7 @@ class Output:
     peer_modes: dict[str, str]
     rpm_limit: float
     drift: tuple[float, float] | None = None  # the drift estimate used, m/s (`estimate_current`)
+    backing: bool = False  # backing out of a wedge this tick (`escape`)
 
 
 @dataclass(frozen=True)
@@ -201,6 +204,7 @@ def detected(obstacles: np.ndarray, position: np.ndarray, c: Controller) -> np.n
 
 
 TRAIL_LENGTH = 600  # leader positions kept, one a tick
+WAKE_SPEED = 6.0  # m/s: the wake point runs at least this far ahead per second of horizon, so that a stopped leader still draws a follower on
 
 
 def remember_trail(memory: Memory, snap: Snapshot) -> Memory:
@@ -212,11 +216,16 @@ def remember_trail(memory: Memory, snap: Snapshot) -> Memory:
     return replace(memory, trail=trail, trail_of=snap.leader_id)
 
 
+def fixed_circles(obstacles: np.ndarray) -> np.ndarray:
+    """The obstacles (M, 5) that do not move, as circles (F, 3)."""
+    return obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0), :3] if len(obstacles) else np.zeros((0, 3))
+
+
 def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
     """Add the fixed circles in view to those the vessel knows (every vessel keeps them, so
     that whoever takes the lead after a failover plans with what it has seen)."""
-    fixed = obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else obstacles
-    seen = {(round(float(x), 1), round(float(y), 1), round(float(r), 1)) for x, y, r in fixed[:, :3]} if len(fixed) else set()
+    fixed = fixed_circles(obstacles)
+    seen = {(round(float(x), 1), round(float(y), 1), round(float(r), 1)) for x, y, r in fixed} if len(fixed) else set()
     return memory if seen <= memory.known else replace(memory, known=memory.known | seen)
 
 
@@ -267,6 +276,7 @@ def slot_target(
     )
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
+    fixed = fixed_circles(obstacles)
     if est.arrived:
         return desired, here, memory.pd, True, None, False
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
@@ -281,13 +291,11 @@ def slot_target(
     target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, *ahead_stagger)
     if c.formation == "track":
         target = formation.ahead_of(target, own, est.ahead_course, formation.AIM_AHEAD)
-    fixed = circles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)] if len(obstacles) else circles
     if c.follow_trail and len(memory.trail) >= 2 and route.blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
         # The sub-target is behind land from here: restricted water, where the paper's
         # formation contracts to a line. Sail in the leader's wake, which is known to be
         # clear, one tracking distance ahead of the wake point nearest to this vessel.
-        # (at least a cruising 6 m/s ahead, so that a stopped leader still draws it on)
-        return route.along_trail(memory.trail, own, c.horizon * max(est.speed, 6.0)), b, pd_memory, False, on, True
+        return route.along_trail(memory.trail, own, c.horizon * max(est.speed, WAKE_SPEED)), b, pd_memory, False, on, True
     return target, b, pd_memory, False, on, False
 
 
@@ -308,10 +316,35 @@ def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memo
     track = slot_track(pilot, snap, b, at)
     if track is None:
         return None
-    fixed = obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0), :3] if len(obstacles) else obstacles
+    fixed = fixed_circles(obstacles)
     if c.follow_trail and len(memory.trail) >= 2 and route.blocked(snap.state[:2], track[-1], fixed, pilot.vessel.model.length / 2.0):
         return None
     return track
+
+
+def end_aim(pilot: Pilot, obstacles: np.ndarray, slot: np.ndarray) -> np.ndarray:
+    """Where a follower at its final slot steers: the clearest point of its end area within
+    `END_REACH` of the slot (`route.clear_point`; the slot itself in open water)."""
+    r = pilot.controller.goal_radius
+    return route.clear_point(slot, fixed_circles(obstacles), END_REACH * r, r)
+
+
+def held_decision(state: np.ndarray, command: tuple[float, float], p: VesselModel, c: Controller) -> Decision:
+    """A decision that is no choice (the end area's stop, a backing): `command` held, its plan."""
+    plan = rollout(state, np.array([command]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
+    return Decision(command, plan, c.horizon / (len(plan) - 1), dict.fromkeys(NAMES, 0.0), c.safety_range, 1, 0, False)
+
+
+END_REACH = 0.7  # of goal_radius: how far from its end slot a follower may aim, inside its end area
+ARRIVE_TIME = 10.0  # s: a follower ("track") nears its final slot no faster than the distance left over this ...
+ARRIVE_FLOOR = 2.0  # m/s: ... and no slower than this
+
+
+def arrival_rpm(p: VesselModel, distance: float) -> float:
+    """The thrust limit of a follower `distance` m from its final slot: the thruster speed
+    whose steady surge is max(ARRIVE_FLOOR, distance / ARRIVE_TIME) (u = steady_surge(1) n^2)."""
+    speed = max(ARRIVE_FLOOR, distance / ARRIVE_TIME)
+    return min(p.max_rpm, math.sqrt(speed / steady_surge(1.0, p)))
 
 
 def guarded(snap: Snapshot) -> Snapshot:
@@ -353,17 +386,26 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         est = leader_estimate(snap, c, pilot.interval)
         target, b, pd_memory, at_end, aim = follower_target(pilot, snap, obstacles, memory, est)
         memory = replace(memory, aim=aim)
-        reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
+        if at_end:  # steer for the clearest point of the end area; arrival is judged at the slot
+            steer = end_aim(pilot, obstacles, target)
+            if c.formation == "track":  # and slow down on the way in
+                rpm_limit = arrival_rpm(p, float(np.hypot(*(snap.state[:2] - steer))))
+        reference = follower_reference(pilot, snap, obstacles, memory, target if steer is None else steer, b, at_end)
         if est is not None and not at_end and reference is not None:
             course = est.course
     memory = replace(memory, turn=turning.update(memory.turn, float(snap.state[PSI]), course))
     peers, traffic, modes = groups.others(pilot, snap)
 
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
+    back = None
+    if c.escape and not arrived:
+        wedge, back = escape.update(memory.wedge, snap.t, snap.state, float(np.hypot(*snap.state[3:5])), fixed_circles(obstacles), p)
+        memory = replace(memory, wedge=wedge)
     if arrived:
         # Inside the end area: thruster to zero, rudder amidships (docs/paper-notes.md, "The end areas"); the plan shows the drift.
-        plan = rollout(snap.state, np.array([[0.0, 0.0]]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
-        decision = Decision((0.0, 0.0), plan, c.horizon / (len(plan) - 1), dict.fromkeys(NAMES, 0.0), c.safety_range, 1, 0, False)
+        decision = held_decision(snap.state, (0.0, 0.0), p, c)
+    elif back is not None:  # wedged against land: astern (docs/paper-notes.md, "A way out (astern)")
+        decision = held_decision(snap.state, back, p, c)
     else:
         last = memory.last_command if memory.last_command is not None else (float(snap.state[6]), float(snap.state[8]))
         # Followers steer for sub-targets that move with the leader (and for its wake when
@@ -392,5 +434,6 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         peer_modes=modes,
         rpm_limit=rpm_limit,
         drift=None if drift is None else memory.drift.value,
+        backing=back is not None,
     )
     return out, replace(memory, last_command=decision.command, pd=pd_memory, arrived=arrived)  # trail kept

@@ -50,7 +50,7 @@ class Admission:
             return "command_duplicate"
         if not (np.isfinite(cmd.delta) and np.isfinite(cmd.n)) or np.shape(cmd.target) != (2,):
             return "command_not_finite"
-        if abs(cmd.delta) > model.max_delta or not 0.0 <= cmd.n <= model.max_rpm:
+        if abs(cmd.delta) > model.max_delta or not -model.astern_rpm <= cmd.n <= model.max_rpm:
             return "command_out_of_limits"
         return None
 

@@ -125,6 +125,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "steering_gain": number(POSITIVE),
         "max_delta": number(_in(0, 90, "()"), DEG),
         "max_rpm": number(POSITIVE, RPM),
+        "astern_rpm": number(NON_NEGATIVE, RPM),
         "rpm_rate": number(POSITIVE, RPM),
         "delta_rate": number(POSITIVE, DEG),
         "yaw_sign": number(Check("+1 or -1", lambda x: x in (1.0, -1.0))),
@@ -202,6 +203,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "colregs": table("a table of COLREGs term settings"),
         "estimate_current": FLAG,
         "estimate_time": number(POSITIVE),
+        "escape": FLAG,
     },
     Environment: {
         "current_speed": number(NON_NEGATIVE),

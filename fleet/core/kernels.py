@@ -243,7 +243,7 @@ def _force_row(
             sin_dr = math.sin(angle)
             last_angle = angle
         n_rps = n / 60.0
-        thrust = thrust_coef * n_rps * n_rps * diameter4 * k_t
+        thrust = thrust_coef * n_rps * abs(n_rps) * diameter4 * k_t  # astern: n < 0
         force[0, k] = thrust * cos_dr / mass[0]
         side = thrust * sin_dr
         force[1, k] = side / mass[1]

@@ -42,9 +42,10 @@ _PROD_B = np.array([2, 2, 1])  # r, r, v
 
 
 def thrust(n_rpm: np.ndarray | float, p: VesselModel) -> np.ndarray | float:
-    """Propeller thrust T = (1 - t) rho n^2 D^4 K_T in N, n in r/min (eq. 2)."""
+    """Propeller thrust T = (1 - t) rho n|n| D^4 K_T in N, n in r/min (eq. 2; the paper's n^2
+    for n >= 0, the same coefficient astern, docs/paper-notes.md, "A way out")."""
     n_rps = np.asarray(n_rpm) / 60.0
-    return (1.0 - p.thrust_deduction) * p.rho * n_rps * n_rps * p.propeller_diameter**4 * p.k_t
+    return (1.0 - p.thrust_deduction) * p.rho * n_rps * np.abs(n_rps) * p.propeller_diameter**4 * p.k_t
 
 
 def steady_surge(n_rpm: float, p: VesselModel) -> float:

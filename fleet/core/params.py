@@ -30,6 +30,9 @@ class VesselModel:
     steering_gain: float = 1.0
     max_delta: float = 0.5235987755982988  # rad (30 deg)
     max_rpm: float = 4000.0
+    # r/min: the most astern thrust (n < 0) the thruster gives, used only to back out of a
+    # wedge (`vessel_agent.escape`; not in the paper, whose n >= 0); 0: ahead only
+    astern_rpm: float = 1500.0
     rpm_rate: float = 400.0  # r/min per s
     delta_rate: float = 0.08726646259971647  # rad/s (5 deg/s)
     yaw_sign: float = 1.0  # +1: the paper's tau_r = +T sin(d_r) L/2 (a bow pod); -1 a stern pod
@@ -150,6 +153,7 @@ class Controller:
     colregs: Colregs = field(default_factory=Colregs)
     estimate_current: bool = False  # each vessel estimates its drift from its own motion and adds it to its rollouts
     estimate_time: float = 20.0  # s: the time constant of that estimate's low-pass filter
+    escape: bool = True  # a vessel wedged against land backs out astern (`vessel_agent.escape`; needs astern_rpm > 0)
 
 
 DEFAULT_FORMATION = "fleet"  # the one formation of a scenario whose vessels name none

@@ -42,7 +42,9 @@ def test_commands_are_turned_away_by_reason():
     for reason, (cmd, live, newest) in cases.items():
         assert a.command_fault(cmd, 3, live, newest) == reason
     assert a.command_fault(command(delta=max_delta + 1e-6), 3, LIVE, None) == "command_out_of_limits"
-    assert a.command_fault(command(n=-1.0), 3, LIVE, None) == "command_out_of_limits"
+    astern = a.models[command().sender].astern_rpm  # astern is allowed to the model's astern_rpm (`vessel_agent.escape`)
+    assert a.command_fault(command(n=-astern), 3, LIVE, None) is None
+    assert a.command_fault(command(n=-astern - 1.0), 3, LIVE, None) == "command_out_of_limits"
 
 
 def test_a_report_unlike_the_true_field_is_one_episode():

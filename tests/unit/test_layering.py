@@ -24,7 +24,7 @@ BELOW = {
 }
 # the controller and the plant are numerical code too: they may use the core and themselves only
 PURE = {
-    "vessel_agent": ["control_set", "colregs", "cost", "cas", "drift", "formation", "groups", "lead", "pilot", "peers", "route", "subtarget", "terms", "turning"],
+    "vessel_agent": ["control_set", "colregs", "cost", "cas", "drift", "escape", "formation", "groups", "lead", "pilot", "peers", "route", "subtarget", "terms", "turning"],
     "world_sim": ["environment", "obstacles", "plant", "world"],
 }
 CORE = ["fleet.core." + p.stem for p in (ROOT / "fleet" / "core").glob("*.py") if p.stem != "__init__"] + [

@@ -17,6 +17,14 @@ def test_thrust_at_4000_rpm():
     assert abs(float(thrust(4000.0, P)) - 6642.0) < 1.0
 
 
+def test_astern_thrust_is_the_same_law_with_the_sign_of_n():
+    # T = k n|n|: the paper's n^2 ahead, negative astern (the escape's departure)
+    assert_allclose(thrust(-1500.0, P), -thrust(1500.0, P))
+    traj = rollout(initial_state(0.0, 0.0, 0.0), np.array([[0.0, -1500.0]]), P, 60.0, 0.5)[0]
+    assert_allclose(traj[-1, 3], -steady_surge(1500.0, P), rtol=1e-3)  # backs at the steady speed
+    assert traj[-1, 0] < -50.0
+
+
 def test_steady_surge_matches_the_papers_speeds():
     # u = T / d11: 6642 / 598.4 = 11.1 m/s at 4000 r/min; 9.5 m/s at 3700 r/min
     assert round(steady_surge(4000.0, P), 1) == 11.1

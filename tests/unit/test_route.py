@@ -103,3 +103,17 @@ def test_a_failed_plan_is_tried_again_after_replan_seconds_not_every_tick() -> N
     assert plan.points == () and aim.tolist() == goal.tolist()
     assert route.steer(plan, 5.0, here, goal, ring, None, 150.0)[1] is plan
     assert route.steer(plan, route.REPLAN, here, goal, ring, None, 150.0)[1].at == route.REPLAN
+
+
+def test_clear_point_is_the_point_itself_in_open_water() -> None:
+    circles = np.array([[100.0, 0.0, 10.0]])
+    assert np.array_equal(route.clear_point(np.array([0.0, 0.0]), circles, 14.0, 20.0), [0.0, 0.0])
+    assert np.array_equal(route.clear_point(np.array([3.0, 4.0]), np.zeros((0, 3)), 14.0, 20.0), [3.0, 4.0])
+
+
+def test_clear_point_moves_off_a_circle_within_reach() -> None:
+    circles = np.array([[10.0, 0.0, 5.0]])  # the point is 5 m from the edge
+    p = route.clear_point(np.array([0.0, 0.0]), circles, 14.0, 20.0)
+    assert np.hypot(*p) <= 14.0 + 1e-9
+    assert np.hypot(p[0] - 10.0, p[1]) - 5.0 >= 18.0  # away from the circle: 19 m at the far ring
+    assert p[0] < 0.0

@@ -31,7 +31,7 @@ def test_a_sub_table_rule_is_on_a_dataclass_field_and_only_there() -> None:
 
 
 def test_radian_fields_are_written_in_degrees_and_keep_their_names_otherwise() -> None:
-    assert keys(VesselModel)[14:19] == ["max_delta_deg", "max_rpm", "rpm_rate", "delta_rate_deg", "yaw_sign"]
+    assert keys(VesselModel)[14:20] == ["max_delta_deg", "max_rpm", "astern_rpm", "rpm_rate", "delta_rate_deg", "yaw_sign"]
     assert "delta_step_deg" in keys(Controller) and "rpm_step" in keys(Controller)
     assert [k for k in keys(Controller) if k.endswith("_deg")] == [
         "delta_step_deg", "heading_window_deg", "window_slack_deg", "unwind_after_deg", "steer_to_deg"
