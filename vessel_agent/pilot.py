@@ -17,14 +17,13 @@ What a vessel knows of a peer, best first (docs/paper-notes.md, "Sec. IV-C"):
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from fleet.core import geometry
 from fleet.core import groups as fleet_groups
-from fleet.core.model import PSI, X, Y, rollout, steady_surge
+from fleet.core.model import PSI, X, Y, rollout
 from fleet.core.params import Controller, Scenario, Slot, Task, Vessel, VesselModel
 from fleet.core.report import Report, usable
 from vessel_agent import colregs, escape, formation, groups, lead, route, subtarget, turning
@@ -322,29 +321,10 @@ def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memo
     return track
 
 
-def end_aim(pilot: Pilot, obstacles: np.ndarray, slot: np.ndarray) -> np.ndarray:
-    """Where a follower at its final slot steers: the clearest point of its end area within
-    `END_REACH` of the slot (`route.clear_point`; the slot itself in open water)."""
-    r = pilot.controller.goal_radius
-    return route.clear_point(slot, fixed_circles(obstacles), END_REACH * r, r)
-
-
 def held_decision(state: np.ndarray, command: tuple[float, float], p: VesselModel, c: Controller) -> Decision:
     """A decision that is no choice (the end area's stop, a backing): `command` held, its plan."""
     plan = rollout(state, np.array([command]), p, c.horizon, c.prediction_step)[0][:, [X, Y]]
     return Decision(command, plan, c.horizon / (len(plan) - 1), dict.fromkeys(NAMES, 0.0), c.safety_range, 1, 0, False)
-
-
-END_REACH = 0.7  # of goal_radius: how far from its end slot a follower may aim, inside its end area
-ARRIVE_TIME = 10.0  # s: a follower ("track") nears its final slot no faster than the distance left over this ...
-ARRIVE_FLOOR = 2.0  # m/s: ... and no slower than this
-
-
-def arrival_rpm(p: VesselModel, distance: float) -> float:
-    """The thrust limit of a follower `distance` m from its final slot: the thruster speed
-    whose steady surge is max(ARRIVE_FLOOR, distance / ARRIVE_TIME) (u = steady_surge(1) n^2)."""
-    speed = max(ARRIVE_FLOOR, distance / ARRIVE_TIME)
-    return min(p.max_rpm, math.sqrt(speed / steady_surge(1.0, p)))
 
 
 def guarded(snap: Snapshot) -> Snapshot:
@@ -386,11 +366,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         est = leader_estimate(snap, c, pilot.interval)
         target, b, pd_memory, at_end, aim = follower_target(pilot, snap, obstacles, memory, est)
         memory = replace(memory, aim=aim)
-        if at_end:  # steer for the clearest point of the end area; arrival is judged at the slot
-            steer = end_aim(pilot, obstacles, target)
-            if c.formation == "track":  # and slow down on the way in
-                rpm_limit = arrival_rpm(p, float(np.hypot(*(snap.state[:2] - steer))))
-        reference = follower_reference(pilot, snap, obstacles, memory, target if steer is None else steer, b, at_end)
+        reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
         if est is not None and not at_end and reference is not None:
             course = est.course
     memory = replace(memory, turn=turning.update(memory.turn, float(snap.state[PSI]), course))

@@ -14,9 +14,9 @@ circles it knows (the scenario's map, and every fixed obstacle it has detected s
   tight where a straight segment is as roomy as the cells it replaces.
 
 The MPC still decides every tick: the leader's f1 aims at a point `lookahead` metres along
-the route ahead of it (`aim`). Moving obstacles are the MPC's alone. Numpy, the standard library
-and `fleet.core.geometry`; the geometry of the followers (`blocked`, `along_trail` for the
-wake, `clear_point` for an end slot beside a circle) lives here too.
+the route ahead of it (`aim`). Moving obstacles are the MPC's alone. Only numpy and the
+standard library; the wake-following geometry of the followers (`blocked`,
+`along_trail`) lives here too.
 """
 
 from __future__ import annotations
@@ -26,8 +26,6 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from fleet.core.geometry import clearance
 
 _NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
 
@@ -141,21 +139,6 @@ def blocked(start: np.ndarray, end: np.ndarray, circles: np.ndarray, inflate: fl
     f = np.clip((rel @ seg) / length2, 0.0, 1.0)
     gap = np.hypot(*(rel - f[:, None] * seg).T) - circles[:, 2] - inflate
     return bool((gap < 0.0).any())
-
-
-def clear_point(point: np.ndarray, circles: np.ndarray, reach: float, enough: float) -> np.ndarray:
-    """The point within `reach` of `point` that is clearest of the circles (M, 3), clearance
-    counted up to `enough`, nearest to `point` among equals: (2,). An end slot that falls
-    beside a circle (fleet-30's f27, 980 m astern: 6 m from an edge) is still inside its end
-    area from there, and a vessel steering for it no longer circles off the edge."""
-    point = np.asarray(point, dtype=float)
-    if len(circles) == 0 or float(clearance(point, circles[:, :3])[0]) >= enough:
-        return point
-    angles = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
-    ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    samples = np.concatenate([point[None, :], point + reach / 2.0 * ring, point + reach * ring])
-    score = np.minimum(clearance(samples, circles[:, :3]), enough) - 1e-3 * np.hypot(*(samples - point).T)
-    return samples[int(np.argmax(score))]
 
 
 def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndarray, ahead: float) -> np.ndarray:

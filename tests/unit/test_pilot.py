@@ -226,26 +226,6 @@ def test_follower_at_its_slot_when_the_leader_has_arrived_stops():
     assert (out.arrived, out.command, memory.arrived) == (True, (0.0, 0.0), True)
 
 
-def test_follower_nearing_its_final_slot_slows_and_steers_clear_of_a_circle_beside_it():
-    # End slot (65, 0), as above; the follower 100 m astern of it at full speed.
-    slot = Slot(40.0, 0.0, 1)
-    done = report("L", 9.0, "leader", 100.0, 0.0, speed=5.0, arrived=True)
-    own = cruising(-35.0, 0.0, 4000.0)
-    out, _ = pilot.step(follower_pilot(slot), snap(10.0, own, "follower", (done,)), pilot.Memory())
-    # the limit: steady surge 100 m / ARRIVE_TIME 10 s = 10 m/s, n = sqrt(10 / 1.49445 * 598.4 * 3600)
-    assert out.rpm_limit == pytest.approx(math.sqrt(10.0 / steady_surge(1.0, P)), rel=1e-9)
-    assert out.rpm_limit == pytest.approx(3797.0, abs=1.0) and out.command[1] <= out.rpm_limit
-    assert pilot.arrival_rpm(P, 0.0) == pytest.approx(math.sqrt(pilot.ARRIVE_FLOOR / steady_surge(1.0, P)))
-    # A circle whose edge is 5 m past the slot: the aim moves off it, inside the end area,
-    # while arrival is still judged at the slot (the target reported)
-    circle = np.array([[65.0 + 5.0 + 20.0, 0.0, 20.0, 0.0, 0.0]])
-    aim = pilot.end_aim(follower_pilot(slot), circle, np.array([65.0, 0.0]))
-    assert 0.0 < math.hypot(aim[0] - 65.0, aim[1]) <= pilot.END_REACH * C.goal_radius + 1e-9
-    assert math.hypot(aim[0] - 90.0, aim[1]) - 20.0 > 5.0 + 10.0
-    out, _ = pilot.step(follower_pilot(slot), snap(10.0, own, "follower", (done,), circle), pilot.Memory())
-    assert_allclose(out.target, [65.0, 0.0], atol=1e-9)
-
-
 def test_follower_without_a_leader_estimate_holds_its_position():
     # no report and no contact of the leader: the target is where the follower is, B = 1
     slot = Slot(40.0, 0.0, 1)

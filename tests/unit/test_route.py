@@ -105,15 +105,12 @@ def test_a_failed_plan_is_tried_again_after_replan_seconds_not_every_tick() -> N
     assert route.steer(plan, route.REPLAN, here, goal, ring, None, 150.0)[1].at == route.REPLAN
 
 
-def test_clear_point_is_the_point_itself_in_open_water() -> None:
-    circles = np.array([[100.0, 0.0, 10.0]])
-    assert np.array_equal(route.clear_point(np.array([0.0, 0.0]), circles, 14.0, 20.0), [0.0, 0.0])
-    assert np.array_equal(route.clear_point(np.array([3.0, 4.0]), np.zeros((0, 3)), 14.0, 20.0), [3.0, 4.0])
-
-
-def test_clear_point_moves_off_a_circle_within_reach() -> None:
-    circles = np.array([[10.0, 0.0, 5.0]])  # the point is 5 m from the edge
-    p = route.clear_point(np.array([0.0, 0.0]), circles, 14.0, 20.0)
-    assert np.hypot(*p) <= 14.0 + 1e-9
-    assert np.hypot(p[0] - 10.0, p[1]) - 5.0 >= 18.0  # away from the circle: 19 m at the far ring
-    assert p[0] < 0.0
+def test_a_way_out_beyond_the_margin_is_found_on_the_whole_area() -> None:
+    # A wall across the line from x = -200 to 200; the grid's 60 m margin does not reach past
+    # its ends, the scenario's area does: the plan tries the whole area once the margin fails.
+    wall = np.array([[x, 100.0, 30.0] for x in np.arange(-200.0, 201.0, 50.0)])
+    start, goal, g = np.array([0.0, 0.0]), np.array([0.0, 200.0]), Grid(margin=60.0)
+    assert route.plan_route(start, goal, wall, None, g) is None
+    path = route.plan_route(start, goal, wall, ((-400.0, 400.0), (-100.0, 300.0)), g)
+    assert path is not None and np.abs(path[:, 0]).max() > 230.0  # round one end of the wall
+    assert _clearance_along(path, wall) >= g.blocked - 1.0
