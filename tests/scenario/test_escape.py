@@ -30,6 +30,7 @@ def assert_backed_out_and_arrived(m: dict) -> None:
     assert v["reached_goal"], v
     assert v["min_clearance"] >= 3.0
     assert len(v["stuck"]) == 1 and v["stuck"][0]["to"] < 100.0, v["stuck"]  # wedged once, then out
+    assert 0 < m["node_counters"]["vessel-agent:leader"]["backing"] <= 40  # ticks astern, at most ESCAPE_TIME
 
 
 def test_a_wedged_leader_backs_out_and_reaches_its_goal(backed_out):
@@ -49,3 +50,4 @@ def test_without_astern_thrust_it_stays_wedged(tmp_path):
     assert m["collisions"] == []
     assert not v["reached_goal"]
     assert v["stuck"][-1]["to"] == 330.0  # stuck to the end of the run
+    assert m["node_counters"]["vessel-agent:leader"]["backing"] == 0
