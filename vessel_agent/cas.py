@@ -192,6 +192,7 @@ def decide(
     targets: tuple[np.ndarray, tuple[colregs.Encounter, ...]] | None = None,
     traffic: list[Peer] | None = None,
     unwind: bool = False,
+    end_slot: bool = False,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -209,7 +210,8 @@ def decide(
     a follower deep in a one-way turn (`vessel_agent.turning`): every rudder step is also
     weighed as a ramp that keeps its rate (`fleet.core.model.steering_ramp`), so that the
     rudder unwinding towards the other side is a candidate (none with `steering = "ramp"`,
-    whose candidates all ramp). One rollout of the K candidates is scored by every term of
+    whose candidates all ramp); end_slot: the reference is a follower's end slot, held
+    still, which f5 scores by the path still to go into its end area (`cost.approach`). One rollout of the K candidates is scored by every term of
     `terms.Objective`.
     """
     cmds, traj = rollouts(state, last_command, p, c, interval, n_max, reference is not None, rudder_bias, unwind)
@@ -228,7 +230,7 @@ def decide(
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
     peers = near_peers(peers, state[:2], travel(reach, drift, c.horizon) + c.safety_range + own_radius, c.horizon)
     objective = terms.Objective.of(c, p, traffic=bool(ships))
-    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift, end_reach=c.goal_radius if end_slot else 0.0)
     if ships:
         ctx = replace(ctx, **dict(zip(("traffic", "traffic_radii"), peer_tracks(ships, times), strict=True)))
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)

@@ -85,6 +85,77 @@ def tracking(traj: np.ndarray, reference: np.ndarray, scale: float) -> np.ndarra
     return scale / (scale + gap.mean(axis=1))
 
 
+
+def _ccw(angle: np.ndarray) -> np.ndarray:
+    """angle wrapped to [0, 2 pi), with a hair's tolerance: a turn of -1e-12 is 0, not 2 pi."""
+    return np.maximum(np.remainder(angle + 1e-9, 2.0 * np.pi) - 1e-9, 0.0)
+
+
+def point_path(pose: np.ndarray, point: np.ndarray, radius: np.ndarray | float, reach: float = 0.0) -> np.ndarray:
+    """The length of the shortest turn-then-straight path from each pose into the disc of
+    `reach` m round a point, m (a Dubins path to a point, the arrival heading free).
+
+    pose: (K, 3) x, y, heading rad; point: (2,) m; radius: m, (K,) or one, the turn each
+    pose can make -> (K,) m. For either side: turn on that side's circle until the point is
+    ahead, then straight; or, when that circle passes within `reach` of the point, along it
+    until inside. A point deep inside one side's circle is reached by turning the other way
+    first, then back (a turn-turn path, taken whenever it is shorter).
+    """
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(pose),))
+    dx, dy = point[0] - pose[:, 0], point[1] - pose[:, 1]
+    cos_p, sin_p = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    ahead, left = dx * cos_p + dy * sin_p, -dx * sin_p + dy * cos_p
+    rad = np.maximum(radius, 1e-6)
+    best = np.full(len(pose), np.inf)
+    for side in (1.0, -1.0):  # to port, then mirrored, to starboard
+        lat = side * left
+        # on this side's circle, centre (0, R), from the start at -pi/2, anticlockwise
+        wy = lat - rad
+        dc = np.hypot(ahead, wy)
+        gamma = np.arctan2(wy, ahead)
+        out = dc >= rad
+        straight = np.sqrt(np.maximum(dc * dc - rad * rad, 0.0))
+        tangent = rad * _ccw(gamma - np.arctan2(straight, rad) + np.pi / 2.0) + np.maximum(straight - reach, 0.0)
+        k = np.clip((rad * rad + dc * dc - reach * reach) / np.maximum(2.0 * rad * dc, 1e-9), -1.0, 1.0)
+        graze = rad * _ccw(gamma - np.arccos(k) + np.pi / 2.0)  # along the circle into the disc
+        near = ~out & (dc >= rad - reach)
+        best = np.minimum(best, np.where(out, tangent, np.where(near, graze, np.inf)))
+        # the other way first (circle (0, -R), clockwise from pi/2), then this side's turn on
+        # a circle 2R from it that passes within `reach` of the point
+        vx, vy = ahead, lat + rad
+        dw = np.hypot(vx, vy)
+        beta = np.arctan2(vy, vx)
+        inner = rad - reach
+        kk = (4.0 * rad * rad + dw * dw - inner * inner) / np.maximum(4.0 * rad * dw, 1e-9)
+        ok = ~out & ~near & (np.abs(kk) <= 1.0)
+        spread = np.arccos(np.clip(kk, -1.0, 1.0))
+        for phi in (beta + spread, beta - spread):
+            first = _ccw(np.pi / 2.0 - phi)
+            cx, cy = 2.0 * rad * np.cos(phi), -rad + 2.0 * rad * np.sin(phi)
+            then = _ccw(np.arctan2(lat - cy, ahead - cx) - (phi + np.pi))
+            best = np.where(ok, np.minimum(best, rad * (first + then)), best)
+    return np.where(np.hypot(dx, dy) <= reach, 0.0, best)
+
+
+def approach(traj: np.ndarray, point: np.ndarray, reach: float, circles: tuple[Sequence[float], Sequence[float]], scale: float) -> np.ndarray:
+    """f5 for an end slot: scale / (scale + the path still to go), in (0, 1].
+
+    traj: (K, S+1, 9); point: (2,) m, the end slot; reach: m, a rollout that comes this near
+    has arrived (0 to go); circles: the hull's turning circle at full rudder by speed
+    (`model.turning_circles`), read at each rollout's end speed -> (K,). Otherwise the path
+    to go is `point_path` into the disc of `reach` m from the rollout's end. The mean
+    distance of `tracking` misleads at a point: one inside the turning circle is circled
+    nearer than it is reached, and a follower orbited its end slot 50-115 m off
+    (docs/paper-notes.md, "Reaching the end slot").
+    """
+    gap = np.hypot(traj[:, :, X] - point[0], traj[:, :, Y] - point[1])
+    end = traj[:, -1]
+    course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    radius = np.interp(np.hypot(end[:, U], end[:, V]), circles[0], circles[1])
+    togo = point_path(np.stack([end[:, X], end[:, Y], course], axis=1), point, radius, reach)
+    togo = np.where((gap <= reach).any(axis=1), 0.0, togo)
+    return scale / (scale + togo)
+
 def heading_window(
     traj: np.ndarray,
     reference: np.ndarray,

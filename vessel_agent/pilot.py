@@ -398,7 +398,8 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         if ships is not None and reference is not None:  # a follower keeps a stand-on vessel's course and speed
             aim, reference = colregs.hold(ships, snap.state, p.length / 2.0, c.colregs, c.horizon, aim, reference)
         unwind = turning.unwinding(memory.turn, c.unwind_after)
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, unwind)
+        end_slot = snap.role != "leader" and at_end and reference is not None
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, unwind, end_slot)
     out = Output(
         command=decision.command,
         plan=decision.plan,

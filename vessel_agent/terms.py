@@ -22,6 +22,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
+from fleet.core.model import turning_circles
 from fleet.core.params import Colregs, Controller, VesselModel, Weights
 from vessel_agent import colregs, cost
 
@@ -59,6 +60,7 @@ class Context:
     drift: np.ndarray | None = None  # (2,) m/s the vessel's drift estimate, in the rollouts already
     traffic: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))  # (S+1, R, 2) other formations' vessels
     traffic_radii: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (R,) m, hull plus `peer_margin`
+    end_reach: float = 0.0  # m: > 0, the reference is a follower's end slot, reached this near (`cost.approach`; the goal radius)
 
 
 class Source(Protocol):
@@ -192,14 +194,18 @@ class Rapidity:
 @dataclass(frozen=True)
 class Tracking:
     """f5 (not in the paper): how close each rollout stays to the slot's predicted track,
-    scale / (scale + mean distance): Context -> (K,), zero without a reference."""
+    scale / (scale + mean distance), or at an end slot scale / (scale + the path still to
+    go on the hull's `circles`): Context -> (K,), zero without a reference."""
 
     name: ClassVar[str] = "tracking"
     scale: float
+    circles: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,), (0.0,))  # the hull's turning circles by speed
 
     def score(self, ctx: Context) -> np.ndarray:
         if ctx.reference is None:
             return np.zeros(ctx.rollouts.shape[0])
+        if ctx.end_reach > 0.0:
+            return cost.approach(ctx.rollouts, ctx.reference[0], ctx.end_reach, self.circles, self.scale)
         return cost.tracking(ctx.rollouts, ctx.reference, self.scale)
 
 
@@ -245,7 +251,7 @@ class Objective:
         sources: tuple[Source, ...] = (ObstacleClearance(c.safety_range), PeerClearance(c.safety_range, c.peer_range))
         if traffic:
             sources += (TrafficClearance(c.safety_range),)
-        terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale))
+        terms: tuple[Term, ...] = (Attainability(), Safety(c.safety_range, sources), Stability(p.max_delta), Rapidity(), Tracking(c.tracking_scale, turning_circles(p)))
         if c.weights.colregs > 0.0:  # off, it is not even evaluated: the paper's J, bit for bit
             terms += (ColregsTerm(c.colregs),)
         return cls(sources, terms, Pruning(p, sources), c.weights)

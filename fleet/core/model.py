@@ -27,6 +27,7 @@ controller's prediction and the plant differ only by the step size.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -311,6 +312,20 @@ def stop_distance(speed: np.ndarray, p: VesselModel) -> np.ndarray:
     """
     return np.asarray(speed) * p.m11 / (2.0 * p.d11)
 
+
+
+@functools.lru_cache(maxsize=16)
+def turning_circles(p: VesselModel) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The steady turning circle at full rudder by speed: (speeds m/s, radii m), ascending in
+    speed, from 120 s at each of 1/8 .. 8/8 of max_rpm (the default hull: about 34 m up to
+    5 m/s, 25 m at full thrust; `numpy.interp` reads it at any speed)."""
+    rows = []
+    for share in np.arange(1, 9) / 8.0:
+        end = rollout(initial_state(0.0, 0.0, 0.0), np.array([[p.max_delta, share * p.max_rpm]]), p, 120.0, 0.5)[0][-1]
+        speed_ = math.hypot(end[U], end[V])
+        rows.append((speed_, float(speed_ / max(abs(end[R]), 1e-9))))
+    rows.sort()
+    return tuple(r[0] for r in rows), tuple(r[1] for r in rows)
 
 def initial_state(x: float, y: float, heading: float) -> np.ndarray:
     """A vessel at rest at (x, y) with heading psi: (9,)."""

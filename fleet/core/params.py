@@ -115,7 +115,7 @@ class Controller:
     deform_spacing: float = 20.0  # d_i of eq. 18, m
     peer_margin: float = 10.0  # extra radius around a peer's hull in the safety term, m
     steering: str = "hold"  # how a candidate's steering evolves over the horizon: "hold" | "ramp"
-    lag_tolerance: float = 15.0  # m astern of its slot before a follower holds the leader back
+    lag_tolerance: float = 8.0  # m astern of its slot before a follower holds the leader back
     follow_trail: bool = True  # a follower whose sub-target is behind land sails in the leader's wake
     detour: bool = True  # whoever leads off a route aims f1 past a circle that blocks the line to its goal
     detour_margin: float = 20.0  # m added to a circle (and the hull) when aiming past it
@@ -127,7 +127,7 @@ class Controller:
     formation: str = "track"
     tracking_scale: float = 30.0  # m: f5 = scale / (scale + mean distance to the slot's track)
     speed_levels: int = 3  # extra held thrust levels below the grid for followers ("track")
-    wait_span: float = 200.0  # m of lag past lag_tolerance at which the leader is slowest ("track")
+    wait_span: float = 100.0  # m of lag past lag_tolerance at which the leader is slowest ("track")
     wait_floor: float = 0.5  # the least share of its own speed the leader slows to ("track")
     change_rate: float = 3.0  # m/s a slot may move during a formation change ("track")
     change_stagger: float = 40.0  # m apart mid-change that slots of successive priority ranks pass ("track")

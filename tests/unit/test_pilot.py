@@ -20,6 +20,7 @@ from vessel_agent import lead, pilot
 P = VesselModel()
 C = Controller()
 PAPER = Controller(formation="paper")  # eq. 19-20's wait by thrust, eq. 21 as written
+WAIT = Controller(lag_tolerance=15.0, wait_span=200.0)  # a wait whose linear stretch the numbers below cross
 GOAL = (1000.0, 0.0)
 
 
@@ -117,7 +118,7 @@ def test_leader_waits_by_lag_and_stops_waiting_for_a_follower_that_makes_no_prog
     # lag_tolerance 15 m by 100 m of wait_span 200 m: speed share 1 - 100/200 = 0.5, so the
     # limit is 4000 sqrt(0.5) = 2828.4 r/min (steady surge grows with n^2).
     f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
-    p = leader_pilot(followers=(f1,))
+    p = leader_pilot(followers=(f1,), c=WAIT)
     lagging = (report("F1", 9.0, "follower", -165.0, 0.0, n=4000.0),)
     out, memory = pilot.step(p, snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, live=("L", "F1")), pilot.Memory())
     assert out.rpm_limit == pytest.approx(4000.0 * math.sqrt(0.5))
@@ -134,7 +135,7 @@ def test_leader_waits_again_for_a_follower_that_recovers_after_it_stopped_counti
     # 190 m astern: 25 m closed on that worst, more than RECOVERED (20 m), so it counts again:
     # 175 m past lag_tolerance of wait_span 200 m, share 1 - 175/200 = 0.125, floored at 0.5.
     f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
-    p = leader_pilot(followers=(f1,))
+    p = leader_pilot(followers=(f1,), c=WAIT)
     memory = pilot.Memory(progress=(("F1", 115.0, 10.0),))
     at = lambda t, x: snap(t, cruising(0.0, 0.0, 3000.0), "leader", (report("F1", t - 1.0, "follower", x, 0.0, n=4000.0),), live=("L", "F1"))  # noqa: E731
     out, memory = pilot.step(p, at(71.0, -165.0), memory)
@@ -153,7 +154,7 @@ def test_leader_stops_waiting_once_its_wait_budget_is_spent():
     # 0.5 s of arrival; after 29.5 s given up one more tick still waits (29.5 < 30, the
     # total becomes 30.0), and the tick after that the leader keeps its own limit.
     f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
-    p = leader_pilot(followers=(f1,))
+    p = leader_pilot(followers=(f1,), c=WAIT)
     lagging = (report("F1", 9.0, "follower", -165.0, 0.0, n=4000.0),)
     s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, live=("L", "F1"))
     out, memory = pilot.step(p, s, pilot.Memory(waited=29.5))

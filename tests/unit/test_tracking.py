@@ -23,6 +23,61 @@ def test_tracking_is_scale_over_scale_plus_mean_distance():
     assert_allclose(cost.tracking(traj, ref, 30.0), [0.75, 0.5])
 
 
+
+def turn_turn(point: tuple[float, float], radius: float, reach: float) -> float:
+    """The shortest path from the origin heading east that turns to starboard by a, then to
+    port until within `reach` of `point`, found by stepping a 0.1 deg at a time (m)."""
+    best = math.inf
+    for a in np.radians(np.arange(0.0, 360.0, 0.1)):
+        x, y, heading = radius * math.sin(a), -radius * (1.0 - math.cos(a)), -a
+        cx, cy = x - radius * math.sin(heading), y + radius * math.cos(heading)  # the port circle
+        if abs(math.hypot(point[0] - cx, point[1] - cy) - radius) > reach + 0.02 * radius:
+            continue  # this circle never comes near enough
+        for b in np.radians(np.arange(0.0, 360.0, 0.1)):
+            px = cx + radius * math.sin(heading + b)
+            py = cy - radius * math.cos(heading + b)
+            if math.hypot(point[0] - px, point[1] - py) <= reach + 0.02 * radius:
+                best = min(best, radius * (a + b))
+                break
+    return best
+
+
+def test_the_path_to_a_point_turns_then_runs_straight():
+    # heading east at the origin on a 10 m turn: 100 m dead ahead is 100 m; a point 20 m to
+    # port (the far side of the port turning circle) is half that circle, 10 pi.
+    pose = np.zeros((2, 3))
+    assert_allclose(cost.point_path(pose[:1], np.array([100.0, 0.0]), 10.0), [100.0])
+    assert_allclose(cost.point_path(pose[:1], np.array([0.0, 20.0]), 10.0), [10.0 * math.pi])
+    # 50 m astern: a half turn and 2 atan(10 / 50) more (either side alike), then 50 m
+    astern = cost.point_path(pose, np.array([-50.0, 0.0]), 10.0)
+    assert_allclose(astern, [10.0 * (math.pi + 2.0 * math.atan2(10.0, 50.0)) + 50.0] * 2)
+    # into a disc of 20 m round a point 60 m ahead: 40 m
+    assert_allclose(cost.point_path(pose[:1], np.array([60.0, 0.0]), 10.0, 20.0), [40.0])
+    # the port circle's centre, or a point 3 m to port, cannot be reached turning to port:
+    # to starboard first and back (shorter than the long way round to starboard, 300 deg
+    # and sqrt(300) m for the centre), as a brute-force search of such paths finds
+    centre = cost.point_path(pose[:1], np.array([0.0, 10.0]), 10.0)[0]
+    assert centre < 10.0 * math.radians(300.0) + math.sqrt(300.0)
+    assert centre == pytest.approx(turn_turn((0.0, 10.0), 10.0, 0.0), abs=0.5)
+    # into a disc round a point: the second turn starts as soon as it reaches the disc, an
+    # upper bound within 4 % of the search (which may switch later for a shorter second turn)
+    searched = turn_turn((0.0, 3.0), 10.0, 2.0)
+    assert searched - 0.5 <= cost.point_path(pose[:1], np.array([0.0, 3.0]), 10.0, 2.0)[0] <= 1.04 * searched
+
+
+def test_the_end_slot_scores_the_path_still_to_go():
+    # An end slot at the origin. A circles it 60 m off and ends at (-60, 0) heading south,
+    # the slot 60 m to port: a quarter turn and atan(10 / sqrt(2400)) more on a 10 m turn,
+    # then sqrt(50^2 - 10^2) = sqrt(2400) m straight, less the reach.
+    # B passes 10 m off it, within reach (15 m): nothing to go, the top score.
+    traj = np.zeros((2, 3, 9))
+    traj[0, :, 0], traj[0, :, 1] = [60.0, 0.0, -60.0], [0.0, 60.0, 0.0]
+    traj[0, :, 2] = [math.pi / 2, math.pi, 3 * math.pi / 2]
+    traj[1, :, 0], traj[1, :, 1] = [60.0, 10.0, -40.0], [0.0, 0.0, 0.0]
+    traj[1, :, 2] = math.pi
+    togo = 10.0 * (math.pi / 2 + math.atan2(10.0, math.sqrt(2400.0))) + math.sqrt(2400.0) - 15.0
+    assert_allclose(cost.approach(traj, np.zeros(2), 15.0, ((0.0, 20.0), (10.0, 10.0)), 30.0), [30.0 / (30.0 + togo), 1.0])
+
 def test_slower_levels_give_a_quarter_half_and_three_quarters_of_top_speed():
     # from 4000 r/min the grid reaches 3600; levels 4000 sqrt(k/4): 2000, 2828.4, 3464.1
     cmds = control_set.slower(0.0, 4000.0, P, Controller(), 1.0, 3)
