@@ -11,7 +11,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fleet.core import geometry
 from fleet.core.model import course as course_of
+from fleet.core.model import steady_surge
 from vessel_agent import formation, route
 
 if TYPE_CHECKING:
@@ -58,7 +60,23 @@ def lagging_followers(pilot: Pilot, snap: Snapshot) -> list[float]:
     return [n for _, n, behind in follower_lags(pilot, snap) if behind > pilot.controller.lag_tolerance]
 
 
-def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float) -> tuple[float, Memory]:
+CLOSING_WINDOW = 10.0  # s over which the leader measures how fast a follower closes on its slot
+
+
+def closing_rates(lags: list[tuple[str, float, float]], t: float, memory: Memory) -> tuple[tuple[str, float, float, float], ...]:
+    """Each follower's (id, lag, when, m/s it closed on its slot over the window before that):
+    the lag is sampled every `CLOSING_WINDOW` s. lags: `follower_lags`."""
+    known = {fid: (lag, when, rate) for fid, lag, when, rate in memory.closing}
+    out = []
+    for fid, _, behind in lags:
+        lag, when, rate = known.get(fid, (behind, t, 0.0))
+        if t - when >= CLOSING_WINDOW:
+            lag, when, rate = behind, t, (lag - behind) / (t - when)
+        out.append((fid, lag, when, rate))
+    return tuple(out)
+
+
+def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float, open_water: bool = False) -> tuple[float, Memory]:
     """The leader's thruster limit from its followers' lag, and its memory of their progress.
 
     A follower counts while its lag shrinks: one whose least lag has not improved for
@@ -67,11 +85,18 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
     off by traffic, then catching up). The waits add up, (1 - speed share) s a second, to at
     most `wait_budget`: with many followers one of them nearly always lags and recovers a
     little, and an unbounded wait kept fleet-30's leader at its floor from t = 80 s on.
+    A wait that pays is free of the budget: in open water (`open_water`: no fixed circle
+    within d_r of the leader), for a follower that lags most and closes on its slot at
+    `wait_closing` or more of what it could (its top speed less the leader's speed), over
+    the last `CLOSING_WINDOW` s. Four-followers' rear rank, 326 m astern in the line after
+    its field (eq. 17-18), closes at 6 m/s once waited for; fleet-30's far slots close at
+    1-3 m/s and stay on the budget (docs/paper-notes.md, "Waiting by lag").
     """
     c = pilot.controller
     known = {fid: (least, since) for fid, least, since in memory.progress}
-    progress, counted = [], [0.0]
-    for fid, _, behind in follower_lags(pilot, snap):
+    lags = follower_lags(pilot, snap)
+    progress, counted, worst = [], [0.0], None
+    for fid, _, behind in lags:
         least, since = known.get(fid, (behind, snap.t))
         if snap.t - since > c.wait_timeout:  # not counted: `least` is its worst lag since
             if behind <= c.lag_tolerance or behind < least - RECOVERED:
@@ -83,14 +108,21 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
         progress.append((fid, least, since))
         if snap.t - since <= c.wait_timeout:
             counted.append(behind)
+            if behind > (worst[1] if worst else 0.0):
+                worst = (fid, behind)
+    closing = closing_rates(lags, snap.t, memory)
+    could = steady_surge(pilot.vessel.model.max_rpm, pilot.vessel.model) - float(np.hypot(snap.state[3], snap.state[4]))
+    rate = next((r for fid, _, _, r in closing if worst is not None and fid == worst[0]), 0.0)
+    paying = open_water and worst is not None and rate >= c.wait_closing * max(could, 0.0)
     limit = formation.leader_wait_rpm(max(counted), own_limit, c.lag_tolerance, c.wait_span, c.wait_floor)
-    if memory.waited >= c.wait_budget:
+    if memory.waited >= c.wait_budget and not paying:
         limit = own_limit
-    waited = memory.waited + (1.0 - (limit / own_limit) ** 2) * pilot.interval if own_limit > 0.0 else memory.waited
-    return limit, replace(memory, progress=tuple(progress), waited=waited)
+    charged = own_limit > 0.0 and not paying
+    waited = memory.waited + (1.0 - (limit / own_limit) ** 2) * pilot.interval if charged else memory.waited
+    return limit, replace(memory, progress=tuple(progress), waited=waited, closing=closing)
 
 
-def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
+def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, obstacles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
     """Whoever leads: its goal, the point f1 steers for on its route (None: the goal itself),
     its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory."""
     c, v, p = pilot.controller, pilot.vessel, pilot.vessel.model
@@ -101,7 +133,9 @@ def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[np.ndarra
         steer, memory = leader_aim(pilot, snap, memory, target)
     own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
     if c.formation == "track":
-        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit)
+        still = np.zeros((0, 5)) if obstacles is None else obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)]
+        open_water = float(geometry.clearance(snap.state[:2], still[:, :3])[0]) >= c.safety_range
+        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit, open_water)
     else:
         rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
     return target, steer, rpm_limit, memory

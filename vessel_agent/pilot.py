@@ -60,6 +60,7 @@ class Memory:
     trail_of: str = ""  # whose trail it is (it restarts when the lead changes hands)
     progress: tuple[tuple[str, float, float], ...] = ()  # leader: each follower's (id, least lag, since when)
     waited: float = 0.0  # leader: s of its own arrival given up to wait so far
+    closing: tuple[tuple[str, float, float, float], ...] = ()  # leader: each follower's (id, lag, when, closing m/s since the one before)
     known: frozenset[tuple[float, float, float]] = frozenset()  # fixed circles detected so far
     route: route.Plan = field(default_factory=route.Plan)  # whoever leads: its route
     drift: drift_estimate.Drift = field(default_factory=drift_estimate.Drift)  # with `estimate_current`
@@ -359,7 +360,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         memory = remember_circles(memory, obstacles)
     steer = course = None  # course: the leader's, for a follower's turn (`turning`)
     if snap.role == "leader":
-        target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory)
+        target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory, obstacles)
         b, at_end = 1.0, True
     else:
         memory = remember_trail(memory, snap)

@@ -190,6 +190,7 @@ RULES: dict[type, dict[str, Rule]] = {
         "wait_floor": number(_in(0, 1, "(]")),
         "wait_timeout": number(POSITIVE),
         "wait_budget": number(NON_NEGATIVE),
+        "wait_closing": number(NON_NEGATIVE),
         "route": FLAG,
         "route_lookahead": number(POSITIVE),
         "change_rate": number(POSITIVE),

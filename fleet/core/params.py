@@ -148,6 +148,9 @@ class Controller:
     steer_to: tuple[float, ...] = (0.0,)
     wait_timeout: float = 60.0  # s: a follower whose lag has not shrunk this long stops counting
     wait_budget: float = 30.0  # s of its arrival the leader gives up to wait, at most, in a run ("track")
+    # a follower closing on its slot at this share or more of what it could, in open water, holds
+    # the leader back free of wait_budget ("track"; `vessel_agent.lead.waiting_limit`; higher is stricter)
+    wait_closing: float = 0.3
     route: bool = True  # whoever leads steers along a route planned round the circles it knows
     route_lookahead: float = 150.0  # m along the route ahead of the leader that its f1 aims at
     colregs: Colregs = field(default_factory=Colregs)

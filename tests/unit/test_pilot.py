@@ -165,6 +165,26 @@ def test_leader_stops_waiting_once_its_wait_budget_is_spent():
     assert memory.waited == pytest.approx(30.0)
 
 
+
+def test_a_wait_that_pays_in_open_water_is_free_of_the_budget():
+    # The budget is spent (30 s). F1 is 115 m astern (speed share 0.5) and was 185 m astern
+    # 10 s ago: it closes at 7 m/s, against the 11.1 - 6.2 = 4.9 m/s it could (its top speed
+    # less the leader's at 3000 r/min), more than wait_closing (0.3) of that: the leader
+    # waits, and the budget stays where it was. Closing at 0.5 m/s (from 120 m) it does not
+    # pay, nor does it with a circle's edge 130 m off the leader (not open water).
+    f1 = vessel("F1", "follower", Slot(50.0, 0.0, 1))
+    p = leader_pilot(followers=(f1,), c=WAIT)
+    lagging = (report("F1", 9.0, "follower", -165.0, 0.0, n=4000.0),)
+    fast = pilot.Memory(waited=30.0, closing=(("F1", 185.0, 0.0, 0.0),))
+    slow = pilot.Memory(waited=30.0, closing=(("F1", 120.0, 0.0, 0.0),))
+    s = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, live=("L", "F1"))
+    out, memory = pilot.step(p, s, fast)
+    assert out.rpm_limit == pytest.approx(4000.0 * math.sqrt(0.5))
+    assert memory.waited == 30.0 and memory.closing == (("F1", 115.0, 10.0, 7.0),)
+    assert pilot.step(p, s, slow)[0].rpm_limit == 4000.0
+    land = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, [[0.0, 150.0, 20.0, 0.0, 0.0]], live=("L", "F1"))
+    assert pilot.step(p, land, fast)[0].rpm_limit == 4000.0
+
 def follower_pilot(slot: Slot) -> pilot.Pilot:
     me = vessel("F", "follower", slot)
     return pilot.Pilot(me, C, 1.0, base_slot=slot, fleet_goal=GOAL, fleet=(vessel("L", "leader"), me), leader_rpm=4000.0)
