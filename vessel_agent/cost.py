@@ -188,9 +188,12 @@ def heading_window(
     step = reference[-1] - reference[-2]
     if float(np.hypot(step[0], step[1])) < 0.5 or not keep.any():
         return keep
-    course = float(np.arctan2(step[1], step[0]))
+    steps = np.diff(reference, axis=0)
+    moving = np.hypot(steps[:, 0], steps[:, 1]) >= 0.5
+    courses = np.arctan2(steps[moving, 1], steps[moving, 0])  # the slot's course, step by step
+    slot_turn = float(signed(np.diff(courses)).sum())  # its turn over the rollout, unwrapped
     turned = signed(np.diff(traj[:, :, PSI], axis=1))  # (K, S) each step's turn
-    off = np.abs(float(signed(traj[0, 0, PSI] - course)) + turned.sum(axis=1))
+    off = np.abs(float(signed(traj[0, 0, PSI] - courses[0])) + turned.sum(axis=1) - slot_turn)
     inside = keep & (off <= max(width, float(off[keep].min()) + slack))
     if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
         return keep

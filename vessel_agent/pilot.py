@@ -299,12 +299,16 @@ def slot_target(
     return target, b, pd_memory, False, on, False
 
 
-def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool) -> np.ndarray | None:
+def follower_reference(
+    pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool, est: LeaderView | None = None
+) -> np.ndarray | None:
     """The track f5 holds a follower to at the rollout's times: (S+1, 2), or None.
 
     Its slot's predicted track in open and restricted water alike; the end slot, held still,
-    once the leader has arrived; None (the paper's objective) with `formation = "paper"`,
-    without a leader estimate, or when the sub-target is the leader's wake (behind land).
+    once the leader has arrived; when the slot is behind land, the leader's wake, run along
+    at the speed `slot_target` aims along it with (docs/paper-notes.md, "Followers in the
+    leader's wake"); None (the paper's objective) with `formation = "paper"` or without a
+    leader estimate.
     """
     c = pilot.controller
     if c.formation != "track":
@@ -318,7 +322,9 @@ def follower_reference(pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memo
         return None
     fixed = fixed_circles(obstacles)
     if c.follow_trail and len(memory.trail) >= 2 and route.blocked(snap.state[:2], track[-1], fixed, pilot.vessel.model.length / 2.0):
-        return None
+        if est is None:
+            return None
+        return route.along_trail(memory.trail, snap.state[:2], at * max(est.speed, WAKE_SPEED))
     return track
 
 
@@ -367,7 +373,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         est = leader_estimate(snap, c, pilot.interval)
         target, b, pd_memory, at_end, aim = follower_target(pilot, snap, obstacles, memory, est)
         memory = replace(memory, aim=aim)
-        reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end)
+        reference = follower_reference(pilot, snap, obstacles, memory, target, b, at_end, est)
         if est is not None and not at_end and reference is not None:
             course = est.course
     memory = replace(memory, turn=turning.update(memory.turn, float(snap.state[PSI]), course))

@@ -141,14 +141,14 @@ def blocked(start: np.ndarray, end: np.ndarray, circles: np.ndarray, inflate: fl
     return bool((gap < 0.0).any())
 
 
-def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndarray, ahead: float) -> np.ndarray:
+def along_trail(trail: tuple[tuple[float, float, float], ...], position: np.ndarray, ahead: float | np.ndarray) -> np.ndarray:
     """The point `ahead` metres along a trail of (t, x, y) (the leader's wake) past the trail
-    point nearest to `position`, or the trail's newest point: (2,)."""
+    point nearest to `position`, or the trail's newest point: (2,); for (N,) distances, (N, 2)."""
     pts = np.array([(x, y) for _, x, y in trail])
     arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
     nearest = int(np.argmin(np.hypot(pts[:, 0] - position[0], pts[:, 1] - position[1])))
-    goal = min(arc[nearest] + ahead, arc[-1])
-    return np.array([np.interp(goal, arc, pts[:, 0]), np.interp(goal, arc, pts[:, 1])])
+    goal = np.minimum(arc[nearest] + np.asarray(ahead, dtype=float), arc[-1])
+    return np.stack([np.interp(goal, arc, pts[:, 0]), np.interp(goal, arc, pts[:, 1])], axis=-1)
 
 
 def plan_route(

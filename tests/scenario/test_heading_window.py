@@ -103,7 +103,7 @@ def test_test_one_starts_where_a_follower_went_round_before_the_eased_helm(tmp_p
     full circle at the start: 9, 37, 56 and 86 with the window judged at the end heading
     alone, 18 and 68 with the eased helm but that window (docs/results.md, "Easing the helm
     and the window followed round"). Now no follower loops, every vessel arrives, and each
-    follower's open-water E is under 15 m (measured: at most 3.4 m, seeds 37 and 86; 11.8 m
+    follower's open-water E is under 15 m (measured: at most 3.7 m, seed 86; 11.8 m
     before the waits of the fourteenth round)."""
     result = run_memory(scenario_io.load(TEST_ONE, [f"run.seed={seed}"]), tmp_path)
     assert result["collisions"] == [] and all(v["reached_goal"] for v in result["vessels"].values())

@@ -102,3 +102,17 @@ def test_steer_to_is_read_in_degrees_and_checked():
     with pytest.raises(ScenarioError) as err:
         scenario_io.load(TEST_ONE, ["controller.steer_to_deg=[0.0, 95.0]"])
     assert "steer_to_deg" in str(err.value) and "list of angles" in str(err.value)
+
+
+def test_the_window_follows_the_slots_own_turn_not_the_short_way_to_where_it_ends():
+    # The slot turns 149 deg to port over the rollout (course 130 -> 279 deg, the leader
+    # turning round in a bay); the follower heads 75 deg. Turning 160 deg to port with it
+    # ends 44 deg off (-55 + 160 - 149); turning 158 deg to starboard, the short way to the
+    # slot's final course, ends 362 deg off: that is the follower going round against the
+    # leader's turn (untuned/concave-bay's loop), and it is outside.
+    courses = np.radians(np.linspace(130.0, 279.0, 8))
+    track = np.vstack([[0.0, 0.0], np.cumsum(5.0 * np.stack([np.cos(courses), np.sin(courses)], axis=1), axis=0)])
+    traj = circling([160.0, -158.0])
+    traj[:, :, PSI] += math.radians(75.0)
+    kept = cost.heading_window(traj, track, np.ones(2, dtype=bool), np.full(2, 200.0), math.radians(90.0), math.radians(30.0))
+    assert kept.tolist() == [True, False]

@@ -236,6 +236,25 @@ def test_follower_sub_target_deforms_near_an_obstacle_eq_17_18():
     assert_allclose(out.target, [140.0, 17.3205], atol=1e-3)
 
 
+
+def test_behind_land_the_reference_is_the_leaders_wake_run_along_at_its_speed():
+    # Slot 50 m astern; the leader (as above) came along y = 0 from x = 0. The follower at
+    # (0, -60) has a circle (r 20 at (60, -30)) between it and where its slot will be, so
+    # f5 holds it to the wake instead: from the trail point nearest to it, (0, 0), along
+    # the trail at max(5, WAKE_SPEED = 6) m/s, up to the trail's newest point (100, 0).
+    slot = Slot(50.0, 0.0, 1)
+    p = follower_pilot(slot)
+    own = cruising(0.0, -60.0, 3000.0)
+    s = snap(10.0, own, "follower", (leader_at_100(),), [[60.0, -30.0, 20.0, 0.0, 0.0]])
+    memory = pilot.Memory(trail=((0.0, 0.0, 0.0), (5.0, 50.0, 0.0), (9.0, 100.0, 0.0)), trail_of="L")
+    est = pilot.leader_estimate(s, p.controller, p.interval)
+    ref = pilot.follower_reference(p, s, s.obstacles, memory, np.zeros(2), 1.0, False, est)
+    at = np.linspace(0.0, 15.0, 31)
+    assert_allclose(ref, np.stack([np.minimum(6.0 * at, 100.0), np.zeros(31)], axis=1))
+    # in open water it is the slot's own track, which runs on past the trail
+    clear = snap(10.0, own, "follower", (leader_at_100(),))
+    assert pilot.follower_reference(p, clear, clear.obstacles, memory, np.zeros(2), 1.0, False, est)[-1, 0] > 100.0
+
 def test_follower_at_its_slot_when_the_leader_has_arrived_stops():
     # the leader reports arrived: the slot itself is the end area, (105 - 40, 0) = (65, 0)
     slot = Slot(40.0, 0.0, 1)
