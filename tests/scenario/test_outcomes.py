@@ -161,14 +161,16 @@ def test_test_one_in_a_field_that_used_to_wedge_the_fleet(run_scenario):
 # channel E_open 1.9 / 5.9 m; formation change in a field while a target ship crosses
 # 4.4 / 2.7 m; seven vessels 2.8-13.3 m. None loops. Head-on traffic since the seventh
 # round (its follower 2's circle gone with the leader's route aim): 9.4 / 7.2 m. Crossing
-# traffic since the fourteenth round (the tighter wait): 5.7 / 7.9 m over 122 ticks.
-# (Five-echelon, 3.6-8.4 m, has 18 open-water ticks only; concave-bay keeps one loop.)
+# traffic since the fourteenth round (the tighter wait): 5.7 / 7.9 m over 122 ticks; and
+# concave-bay, its loop gone with the window that follows the slot's turn: 2.1 / 2.8 m over
+# 105 ticks. (Five-echelon, 3.6-8.4 m, has 18 open-water ticks only.)
 UNTUNED_PASSING = [
     "untuned/narrow-channel",
     "untuned/change-in-avoidance",
     "untuned/seven-v",
     "untuned/head-on-traffic",
     "untuned/crossing-traffic",
+    "untuned/concave-bay",
 ]
 
 
