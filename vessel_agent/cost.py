@@ -25,6 +25,11 @@ def signed(a: np.ndarray | float) -> np.ndarray:
     return np.remainder(np.asarray(a) + np.pi, 2.0 * np.pi) - np.pi
 
 
+def end_course(end: np.ndarray) -> np.ndarray:
+    """Course through the water of each rollout's end state, rad: heading plus drift angle (K, 9) -> (K,)."""
+    return end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+
+
 def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
     """f1 = pi - theta at the end of each rollout (eq. 8): (K, S+1, 9), (2,) -> (K,).
 
@@ -34,7 +39,7 @@ def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None
     """
     end = traj[:, -1]
     if drift is None:
-        course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+        course = end_course(end)
     else:
         cos_p, sin_p = np.cos(end[:, PSI]), np.sin(end[:, PSI])
         vx = end[:, U] * cos_p - end[:, V] * sin_p + drift[0]
@@ -83,7 +88,6 @@ def tracking(traj: np.ndarray, reference: np.ndarray, scale: float) -> np.ndarra
     """
     gap = np.hypot(traj[:, 1:, X] - reference[None, 1:, 0], traj[:, 1:, Y] - reference[None, 1:, 1])
     return scale / (scale + gap.mean(axis=1))
-
 
 
 def _ccw(angle: np.ndarray) -> np.ndarray:
@@ -150,11 +154,12 @@ def approach(traj: np.ndarray, point: np.ndarray, reach: float, circles: tuple[S
     """
     gap = np.hypot(traj[:, :, X] - point[0], traj[:, :, Y] - point[1])
     end = traj[:, -1]
-    course = end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    course = end_course(end)
     radius = np.interp(np.hypot(end[:, U], end[:, V]), circles[0], circles[1])
     togo = point_path(np.stack([end[:, X], end[:, Y], course], axis=1), point, radius, reach)
     togo = np.where((gap <= reach).any(axis=1), 0.0, togo)
     return scale / (scale + togo)
+
 
 def heading_window(
     traj: np.ndarray,
@@ -185,11 +190,10 @@ def heading_window(
     the window to a circle. A slot that moves less than 0.5 m in the last step (an end slot,
     a stopped leader) has no course, and no window.
     """
-    step = reference[-1] - reference[-2]
-    if float(np.hypot(step[0], step[1])) < 0.5 or not keep.any():
-        return keep
     steps = np.diff(reference, axis=0)
     moving = np.hypot(steps[:, 0], steps[:, 1]) >= 0.5
+    if not moving[-1] or not keep.any():
+        return keep
     courses = np.arctan2(steps[moving, 1], steps[moving, 0])  # the slot's course, step by step
     slot_turn = float(signed(np.diff(courses)).sum())  # its turn over the rollout, unwrapped
     turned = signed(np.diff(traj[:, :, PSI], axis=1))  # (K, S) each step's turn

@@ -122,9 +122,10 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
     return limit, replace(memory, progress=tuple(progress), waited=waited, closing=closing)
 
 
-def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, obstacles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
+def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, circles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
     """Whoever leads: its goal, the point f1 steers for on its route (None: the goal itself),
-    its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory."""
+    its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory.
+    circles: (F, 3) the fixed obstacles it has detected (`pilot.fixed_circles`), or None."""
     c, v, p = pilot.controller, pilot.vessel, pilot.vessel.model
     goal = v.goal if v.goal is not None else pilot.fleet_goal
     target = np.asarray(goal if goal is not None else snap.state[:2], dtype=float)
@@ -133,8 +134,7 @@ def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, obstacles: np.ndar
         steer, memory = leader_aim(pilot, snap, memory, target)
     own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
     if c.formation == "track":
-        still = np.zeros((0, 5)) if obstacles is None else obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0)]
-        open_water = float(geometry.clearance(snap.state[:2], still[:, :3])[0]) >= c.safety_range
+        open_water = circles is None or float(geometry.clearance(snap.state[:2], circles)[0]) >= c.safety_range
         rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit, open_water)
     else:
         rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)

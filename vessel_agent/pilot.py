@@ -221,10 +221,9 @@ def fixed_circles(obstacles: np.ndarray) -> np.ndarray:
     return obstacles[(obstacles[:, 3] == 0.0) & (obstacles[:, 4] == 0.0), :3] if len(obstacles) else np.zeros((0, 3))
 
 
-def remember_circles(memory: Memory, obstacles: np.ndarray) -> Memory:
-    """Add the fixed circles in view to those the vessel knows (every vessel keeps them, so
-    that whoever takes the lead after a failover plans with what it has seen)."""
-    fixed = fixed_circles(obstacles)
+def remember_circles(memory: Memory, fixed: np.ndarray) -> Memory:
+    """Add the fixed circles in view, (F, 3) (`fixed_circles`), to those the vessel knows (every
+    vessel keeps them, so that whoever takes the lead after a failover plans with what it has seen)."""
     seen = {(round(float(x), 1), round(float(y), 1), round(float(r), 1)) for x, y, r in fixed} if len(fixed) else set()
     return memory if seen <= memory.known else replace(memory, known=memory.known | seen)
 
@@ -276,7 +275,6 @@ def slot_target(
     )
     circles = geometry.move(obstacles, 0.0)
     here = formation.hazard(float(geometry.clearance(own, circles)[0]), c.safety_range)
-    fixed = fixed_circles(obstacles)
     if est.arrived:
         return desired, here, memory.pd, True, None, False
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
@@ -291,6 +289,7 @@ def slot_target(
     target = formation.transition(place(before, b, corr), place(after, b, corr), snap.t, t1, t2, *ahead_stagger)
     if c.formation == "track":
         target = formation.ahead_of(target, own, est.ahead_course, formation.AIM_AHEAD)
+    fixed = fixed_circles(obstacles)
     if c.follow_trail and len(memory.trail) >= 2 and route.blocked(own, target, fixed, pilot.vessel.model.length / 2.0):
         # The sub-target is behind land from here: restricted water, where the paper's
         # formation contracts to a line. Sail in the leader's wake, which is known to be
@@ -300,7 +299,7 @@ def slot_target(
 
 
 def follower_reference(
-    pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool, est: LeaderView | None = None
+    pilot: Pilot, snap: Snapshot, obstacles: np.ndarray, memory: Memory, target: np.ndarray, b: float, at_end: bool, est: LeaderView | None
 ) -> np.ndarray | None:
     """The track f5 holds a follower to at the rollout's times: (S+1, 2), or None.
 
@@ -359,14 +358,15 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
         memory = replace(memory, drift=drift_estimate.update(memory.drift, snap.t, snap.state, memory.last_command, p, c, pilot.interval))
         drift = np.array(memory.drift.value)
     obstacles = detected(snap.obstacles, snap.state[:2], c)
+    fixed = fixed_circles(obstacles)
     rpm_limit = p.max_rpm
     pd_memory = memory.pd
     reference = None
     if c.route:
-        memory = remember_circles(memory, obstacles)
+        memory = remember_circles(memory, fixed)
     steer = course = None  # course: the leader's, for a follower's turn (`turning`)
     if snap.role == "leader":
-        target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory, obstacles)
+        target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory, fixed)
         b, at_end = 1.0, True
     else:
         memory = remember_trail(memory, snap)
@@ -382,7 +382,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     arrived = memory.arrived or (at_end and float(np.hypot(*(snap.state[:2] - target))) <= c.goal_radius)
     back = None
     if c.escape and not arrived:
-        wedge, back = escape.update(memory.wedge, snap.t, snap.state, float(np.hypot(*snap.state[3:5])), fixed_circles(obstacles), p)
+        wedge, back = escape.update(memory.wedge, snap.t, snap.state, float(np.hypot(*snap.state[3:5])), fixed, p)
         memory = replace(memory, wedge=wedge)
     if arrived:
         # Inside the end area: thruster to zero, rudder amidships (docs/paper-notes.md, "The end areas"); the plan shows the drift.

@@ -199,7 +199,7 @@ class Tracking:
 
     name: ClassVar[str] = "tracking"
     scale: float
-    circles: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0,), (0.0,))  # the hull's turning circles by speed
+    circles: tuple[tuple[float, ...], tuple[float, ...]]  # the hull's turning circles by speed (`model.turning_circles`)
 
     def score(self, ctx: Context) -> np.ndarray:
         if ctx.reference is None:

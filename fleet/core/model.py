@@ -313,7 +313,6 @@ def stop_distance(speed: np.ndarray, p: VesselModel) -> np.ndarray:
     return np.asarray(speed) * p.m11 / (2.0 * p.d11)
 
 
-
 @functools.lru_cache(maxsize=16)
 def turning_circles(p: VesselModel) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The steady turning circle at full rudder by speed: (speeds m/s, radii m), ascending in
@@ -326,6 +325,7 @@ def turning_circles(p: VesselModel) -> tuple[tuple[float, ...], tuple[float, ...
         rows.append((speed_, float(speed_ / max(abs(end[R]), 1e-9))))
     rows.sort()
     return tuple(r[0] for r in rows), tuple(r[1] for r in rows)
+
 
 def initial_state(x: float, y: float, heading: float) -> np.ndarray:
     """A vessel at rest at (x, y) with heading psi: (9,)."""

@@ -165,7 +165,6 @@ def test_leader_stops_waiting_once_its_wait_budget_is_spent():
     assert memory.waited == pytest.approx(30.0)
 
 
-
 def test_a_wait_that_pays_in_open_water_is_free_of_the_budget():
     # The budget is spent (30 s). F1 is 115 m astern (speed share 0.5) and was 185 m astern
     # 10 s ago: it closes at 7 m/s, against the 11.1 - 6.2 = 4.9 m/s it could (its top speed
@@ -184,6 +183,7 @@ def test_a_wait_that_pays_in_open_water_is_free_of_the_budget():
     assert pilot.step(p, s, slow)[0].rpm_limit == 4000.0
     land = snap(10.0, cruising(0.0, 0.0, 3000.0), "leader", lagging, [[0.0, 150.0, 20.0, 0.0, 0.0]], live=("L", "F1"))
     assert pilot.step(p, land, fast)[0].rpm_limit == 4000.0
+
 
 def follower_pilot(slot: Slot) -> pilot.Pilot:
     me = vessel("F", "follower", slot)
@@ -236,7 +236,6 @@ def test_follower_sub_target_deforms_near_an_obstacle_eq_17_18():
     assert_allclose(out.target, [140.0, 17.3205], atol=1e-3)
 
 
-
 def test_behind_land_the_reference_is_the_leaders_wake_run_along_at_its_speed():
     # Slot 50 m astern; the leader (as above) came along y = 0 from x = 0. The follower at
     # (0, -60) has a circle (r 20 at (60, -30)) between it and where its slot will be, so
@@ -254,6 +253,7 @@ def test_behind_land_the_reference_is_the_leaders_wake_run_along_at_its_speed():
     # in open water it is the slot's own track, which runs on past the trail
     clear = snap(10.0, own, "follower", (leader_at_100(),))
     assert pilot.follower_reference(p, clear, clear.obstacles, memory, np.zeros(2), 1.0, False, est)[-1, 0] > 100.0
+
 
 def test_follower_at_its_slot_when_the_leader_has_arrived_stops():
     # the leader reports arrived: the slot itself is the end area, (105 - 40, 0) = (65, 0)

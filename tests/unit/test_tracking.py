@@ -23,7 +23,6 @@ def test_tracking_is_scale_over_scale_plus_mean_distance():
     assert_allclose(cost.tracking(traj, ref, 30.0), [0.75, 0.5])
 
 
-
 def turn_turn(point: tuple[float, float], radius: float, reach: float) -> float:
     """The shortest path from the origin heading east that turns to starboard by a, then to
     port until within `reach` of `point`, found by stepping a 0.1 deg at a time (m)."""
@@ -77,6 +76,7 @@ def test_the_end_slot_scores_the_path_still_to_go():
     traj[1, :, 2] = math.pi
     togo = 10.0 * (math.pi / 2 + math.atan2(10.0, math.sqrt(2400.0))) + math.sqrt(2400.0) - 15.0
     assert_allclose(cost.approach(traj, np.zeros(2), 15.0, ((0.0, 20.0), (10.0, 10.0)), 30.0), [30.0 / (30.0 + togo), 1.0])
+
 
 def test_slower_levels_give_a_quarter_half_and_three_quarters_of_top_speed():
     # from 4000 r/min the grid reaches 3600; levels 4000 sqrt(k/4): 2000, 2828.4, 3464.1
