@@ -175,6 +175,18 @@ def rollouts(
     return np.concatenate([s[0] for s in sets]), np.concatenate([s[1] for s in sets])
 
 
+def windows(
+    traj: np.ndarray, times: np.ndarray, keep: np.ndarray, safety: np.ndarray, c: Controller, reference: np.ndarray | None, slots: tuple[np.ndarray, np.ndarray] | None
+) -> np.ndarray:
+    """`keep` narrowed by a follower's heading window (with a `reference`) and by the formation
+    window of whoever leads (with `slots`), each of which gives way to safety (`cost`)."""
+    if reference is not None and c.heading_window < np.pi:
+        keep = cost.heading_window(traj, reference, keep, safety, c.heading_window, c.window_slack, c.window_clear)
+    if slots is not None:
+        keep = cost.formation_window(traj, *slots, keep, safety, float(times[1] - times[0]), c.slot_slack, c.window_clear)
+    return keep
+
+
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -193,6 +205,7 @@ def decide(
     traffic: list[Peer] | None = None,
     unwind: bool = False,
     end_slot: bool = False,
+    slots: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Decision:
     """Choose the best (delta, n) for the next interval (eq. 5-11).
 
@@ -211,8 +224,8 @@ def decide(
     weighed as a ramp that keeps its rate (`fleet.core.model.steering_ramp`), so that the
     rudder unwinding towards the other side is a candidate (none with `steering = "ramp"`,
     whose candidates all ramp); end_slot: the reference is a follower's end slot, held
-    still, which f5 scores by the path still to go into its end area (`cost.approach`). One rollout of the K candidates is scored by every term of
-    `terms.Objective`.
+    still, which f5 scores by the path to go (`cost.approach`); slots: whoever leads, its
+    followers' slots and speeds (`windows`), or None. Every term of `terms.Objective` scores one rollout of the K candidates.
     """
     cmds, traj = rollouts(state, last_command, p, c, interval, n_max, reference is not None, rudder_bias, unwind)
     times = np.linspace(0.0, c.horizon, traj.shape[1])
@@ -241,8 +254,7 @@ def decide(
     ctx = terms.measure(ctx, objective.sources)
     scores = terms.scores(objective.terms, ctx)
     keep = objective.pruning.keep(ctx)
-    if reference is not None and c.heading_window < np.pi:
-        keep = cost.heading_window(traj, reference, keep, scores["safety"], c.heading_window, c.window_slack, c.window_clear)
+    keep = windows(traj, times, keep, scores["safety"], c, reference, slots)
     j = terms.combine(scores, objective.weights, keep)
     best, fallback = cost.choose(j, keep, scores["safety"], scores["rapidity"])
     return Decision(

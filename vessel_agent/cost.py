@@ -204,6 +204,52 @@ def heading_window(
     return inside
 
 
+def slot_speeds(traj: np.ndarray, offsets: np.ndarray, step: float) -> np.ndarray:
+    """How fast each follower's slot moves along each leader rollout, m/s: (K, S, F).
+
+    traj: (K, S+1, 9) the leader's rollouts; offsets: (F, 2) each slot's place against the
+    leader now (world axes, m), carried round with the leader's course through the water
+    (the slots of `fleet.core.formation`, eq. 12-13, are rigid in the leader's frame);
+    step: s between rollout points.
+    """
+    turn = end_course(traj.reshape(-1, 9)).reshape(traj.shape[:2]) - end_course(traj[:, 0])[:, None]  # (K, S+1)
+    cos_t, sin_t = np.cos(turn)[:, :, None], np.sin(turn)[:, :, None]
+    sx = traj[:, :, None, X] + cos_t * offsets[None, None, :, 0] - sin_t * offsets[None, None, :, 1]
+    sy = traj[:, :, None, Y] + sin_t * offsets[None, None, :, 0] + cos_t * offsets[None, None, :, 1]
+    return np.hypot(np.diff(sx, axis=1), np.diff(sy, axis=1)) / step
+
+
+def formation_window(
+    traj: np.ndarray,
+    offsets: np.ndarray,
+    top: np.ndarray,
+    keep: np.ndarray,
+    safety: np.ndarray,
+    step: float,
+    slack: float = 0.0,
+    clear: float = np.inf,
+) -> np.ndarray:
+    """The kept leader candidates along which no follower's slot moves faster than that
+    follower can sail, when that costs no safety; else `keep` unchanged (not in the paper).
+
+    traj: (K, S+1, 9); offsets: (F, 2) (`slot_speeds`); top: (F,) m/s each follower may be
+    asked for; keep: (K,) bool after eq. 9; safety: (K,) f2. The slots turn rigidly with
+    the leader, so a slot r m off moves at the leader's speed plus r times its turn rate:
+    fleet-10's rear slot, 350 m back, needed 16 m/s of a follower that makes 11 when the
+    leader turned 1.6 deg/s at 8 m/s for its route. A leader that turns more gently, or slows
+    to turn, keeps the rear in its slots. The window takes the candidates within `slack` m/s
+    of the least excess over `top` (of none, when some fit); it gives way, whole, when its best f2 is below the
+    best kept candidate's and below `clear` m, so that a hazard still turns the leader hard.
+    """
+    if len(offsets) == 0 or not keep.any():
+        return keep
+    excess = np.maximum(slot_speeds(traj, offsets, step) - top[None, None, :], 0.0).max(axis=(1, 2))  # (K,)
+    inside = keep & (excess <= float(excess[keep].min()) + slack)
+    if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
+        return keep
+    return inside
+
+
 def stability(cmds: np.ndarray, max_delta: float) -> np.ndarray:
     """f3 = delta_m - |delta| (eq. 8): (K, 2) -> (K,) rad."""
     return max_delta - np.abs(cmds[:, 0])

@@ -14,7 +14,7 @@ import numpy as np
 from fleet.core import geometry
 from fleet.core.model import course as course_of
 from fleet.core.model import steady_surge
-from vessel_agent import formation, route
+from vessel_agent import cas, formation, route
 
 if TYPE_CHECKING:
     from vessel_agent.pilot import Memory, Pilot, Snapshot
@@ -122,6 +122,43 @@ def waiting_limit(pilot: Pilot, snap: Snapshot, memory: Memory, own_limit: float
     return limit, replace(memory, progress=tuple(progress), waited=waited, closing=closing)
 
 
+def in_open_water(pilot: Pilot, snap: Snapshot, circles: np.ndarray | None) -> bool:
+    """No circle of (F, 3) within d_r of the vessel (None: none known)."""
+    return circles is None or float(geometry.clearance(snap.state[:2], circles)[0]) >= pilot.controller.safety_range
+
+
+def slot_offsets(pilot: Pilot, snap: Snapshot, goal: np.ndarray, obstacles: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Whoever leads: its followers' slots, (F, 2) where each is against it now (world axes,
+    m, a change under way included), and (F,) the m/s each may be asked for, `slot_speed` of
+    its top speed, for `cost.formation_window`; of every follower heard from within
+    `report_timeout` and not yet arrived. None with `slot_speed` 0, no such follower, with a
+    fixed circle of obstacles (M, 5) within d_r (`in_open_water`), where the formation
+    contracts towards a line (B < 1), or a moving one that the decision weighs
+    (`cas.relevant`): a target ship is met in good time (held to the window until the
+    ship was within d_r, untuned/head-on-traffic's leader hit TS1), or
+    within `route_lookahead` of its goal (2,): there it homes in on a point, turning as it
+    must, and the followers make for their end slots (Test one's leader, held to its
+    formation's turn, passed 40 m off its goal and went round)."""
+    c = pilot.controller
+    here, heading = snap.state[:2], course_of(snap.state)
+    if c.slot_speed <= 0.0 or float(np.hypot(*(goal - here))) <= c.route_lookahead:
+        return None
+    moving = np.hypot(obstacles[:, 3], obstacles[:, 4]) > 0.0
+    p = pilot.vessel.model
+    if not in_open_water(pilot, snap, obstacles[~moving, :3]) or len(cas.relevant(obstacles[moving], here, steady_surge(p.max_rpm, p) * c.horizon, c.safety_range)):
+        return None
+    offsets, top = [], []
+    for v in pilot.fleet:
+        report = snap.reports.get(v.id)
+        if v.slot is None or report is None or report.role != "follower" or report.arrived or snap.t - report.t > c.report_timeout:
+            continue
+        offsets.append(formation.desired_position(v.id, v.slot, pilot.tasks, snap.t, here, heading, c) - here)
+        top.append(c.slot_speed * steady_surge(v.max_rpm if v.max_rpm is not None else v.model.max_rpm, v.model))
+    if not offsets:
+        return None
+    return np.array(offsets), np.array(top)
+
+
 def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, circles: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None, float, Memory]:
     """Whoever leads: its goal, the point f1 steers for on its route (None: the goal itself),
     its thruster limit (waiting for its followers, eq. 19-20 or by lag) and its memory.
@@ -134,8 +171,7 @@ def leader_plan(pilot: Pilot, snap: Snapshot, memory: Memory, circles: np.ndarra
         steer, memory = leader_aim(pilot, snap, memory, target)
     own_limit = v.max_rpm if v.max_rpm is not None else min(pilot.leader_rpm or p.max_rpm, p.max_rpm)
     if c.formation == "track":
-        open_water = circles is None or float(geometry.clearance(snap.state[:2], circles)[0]) >= c.safety_range
-        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit, open_water)
+        rpm_limit, memory = waiting_limit(pilot, snap, memory, own_limit, in_open_water(pilot, snap, circles))
     else:
         rpm_limit = formation.leader_rpm_limit(lagging_followers(pilot, snap), own_limit, c.rpm_margin)
     return target, steer, rpm_limit, memory

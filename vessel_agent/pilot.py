@@ -364,9 +364,10 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
     reference = None
     if c.route:
         memory = remember_circles(memory, fixed)
-    steer = course = None  # course: the leader's, for a follower's turn (`turning`)
+    steer = course = slots = None  # course: the leader's, for a follower's turn (`turning`)
     if snap.role == "leader":
         target, steer, rpm_limit, memory = lead.leader_plan(pilot, snap, memory, fixed)
+        slots = lead.slot_offsets(pilot, snap, target, obstacles) if c.formation == "track" else None
         b, at_end = 1.0, True
     else:
         memory = remember_trail(memory, snap)
@@ -406,7 +407,7 @@ def step(pilot: Pilot, snap: Snapshot, memory: Memory) -> tuple[Output, Memory]:
             aim, reference = colregs.hold(ships, snap.state, p.length / 2.0, c.colregs, c.horizon, aim, reference)
         unwind = turning.unwinding(memory.turn, c.unwind_after)
         end_slot = snap.role != "leader" and at_end and reference is not None
-        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, unwind, end_slot)
+        decision = decide(snap.state, last, aim, obstacles, peers, p, c, pilot.interval, rpm_limit, detour, reference, drift, bias, ships, traffic, unwind, end_slot, slots)
     out = Output(
         command=decision.command,
         plan=decision.plan,

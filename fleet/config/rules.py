@@ -191,6 +191,8 @@ RULES: dict[type, dict[str, Rule]] = {
         "wait_timeout": number(POSITIVE),
         "wait_budget": number(NON_NEGATIVE),
         "wait_closing": number(NON_NEGATIVE),
+        "slot_speed": number(NON_NEGATIVE),
+        "slot_slack": number(NON_NEGATIVE),
         "route": FLAG,
         "route_lookahead": number(POSITIVE),
         "change_rate": number(POSITIVE),

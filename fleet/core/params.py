@@ -151,6 +151,10 @@ class Controller:
     # a follower closing on its slot at this share or more of what it could, in open water, holds
     # the leader back free of wait_budget ("track"; `vessel_agent.lead.waiting_limit`; higher is stricter)
     wait_closing: float = 0.3
+    # whoever leads ("track") keeps only candidates along which no follower's slot moves faster than
+    # this share of that follower's top speed, unless that costs safety (0: off; `vessel_agent.cost.formation_window`)
+    slot_speed: float = 1.0
+    slot_slack: float = 0.5  # m/s past the least excess the formation window also keeps
     route: bool = True  # whoever leads steers along a route planned round the circles it knows
     route_lookahead: float = 150.0  # m along the route ahead of the leader that its f1 aims at
     colregs: Colregs = field(default_factory=Colregs)
