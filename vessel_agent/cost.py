@@ -199,6 +199,12 @@ def heading_window(
     turned = signed(np.diff(traj[:, :, PSI], axis=1))  # (K, S) each step's turn
     off = np.abs(float(signed(traj[0, 0, PSI] - courses[0])) + turned.sum(axis=1) - slot_turn)
     inside = keep & (off <= max(width, float(off[keep].min()) + slack))
+    return give_way(inside, keep, safety, clear)
+
+
+def give_way(inside: np.ndarray, keep: np.ndarray, safety: np.ndarray, clear: float) -> np.ndarray:
+    """A window's candidates `inside` (K,) bool, or all of `keep` when the best f2 (K,) inside
+    is below the best kept and below `clear` m: a window never costs safety near a hazard."""
     if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
         return keep
     return inside
@@ -245,9 +251,7 @@ def formation_window(
         return keep
     excess = np.maximum(slot_speeds(traj, offsets, step) - top[None, None, :], 0.0).max(axis=(1, 2))  # (K,)
     inside = keep & (excess <= float(excess[keep].min()) + slack)
-    if safety[inside].max() < min(safety[keep].max(), clear) - 1e-9:
-        return keep
-    return inside
+    return give_way(inside, keep, safety, clear)
 
 
 def stability(cmds: np.ndarray, max_delta: float) -> np.ndarray:
