@@ -66,7 +66,7 @@ def scenario(seed: int = 7) -> tuple[list[np.ndarray], np.ndarray, list[Peer]]:
 
 
 def worker(
-    step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False, unwind: bool = False, hard: bool = False
+    step: float, decisions: int, warmup: int, follower: bool = False, colregs: bool = False, unwind: bool = False, hard: bool = False, slots: int = 0
 ) -> dict:
     """Time decisions at one prediction step in this process; return the numbers.
 
@@ -76,7 +76,9 @@ def worker(
     besides the 3 movers (which are target ships too). unwind: a follower deep in a one-way
     turn (`vessel_agent.turning`), every rudder step also weighed as a ramp. hard: a follower
     whose last rudder command is 20 deg, so that easing the helm to 0 is beyond one interval's
-    reach and its candidates (`control_set.easing`, 9 of them) are in the decision."""
+    reach and its candidates (`control_set.easing`, 9 of them) are in the decision. slots:
+    the leader's formation window over this many followers' slots, a V at 70 m spacing
+    (`cost.formation_window`; 0: none)."""
     t_start = time.perf_counter()
     import numpy as np
 
@@ -97,22 +99,25 @@ def worker(
     last = ((math.radians(20.0) if hard else 0.0), 4000.0) if follower else (0.0, 3000.0)
     steps = int(round(c.horizon / step))
     ref = np.c_[np.linspace(0.0, 9.5 * c.horizon, steps + 1), np.full(steps + 1, 20.0)] if follower else None
+    rank, side = np.arange(slots) // 2 + 1, np.where(np.arange(slots) % 2, -1.0, 1.0)
+    window = (np.c_[-70.0 * rank * math.cos(0.7), 70.0 * side * rank * math.sin(0.7)], np.full(slots, 11.1)) if slots else None
+    kw = {"reference": ref, "unwind": unwind, "slots": window}
 
     t0 = time.perf_counter()
-    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
+    first = decide(states[0], last, target, obstacles, peers, p, c, 1.0, **kw)
     t_first = time.perf_counter() - t0
     t1 = time.perf_counter()
-    decide(states[0], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
+    decide(states[0], last, target, obstacles, peers, p, c, 1.0, **kw)
     t_second = time.perf_counter() - t1
 
     for i in range(warmup):
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, **kw)
     samples = np.empty(decisions)
     cpu = np.empty(decisions)  # this thread's CPU time: what the decision costs without preemption
     for i in range(decisions):
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, reference=ref, unwind=unwind)
+        decide(states[i % len(states)], last, target, obstacles, peers, p, c, 1.0, **kw)
         samples[i] = time.perf_counter() - t0
         cpu[i] = time.thread_time() - c0
 
@@ -124,7 +129,8 @@ def worker(
         error = max(error, float(np.hypot(fine[:, 0] - coarse[:, 0], fine[:, 1] - coarse[:, 1]).max()))
     return {
         "backend": ("numba" if kernels.AVAILABLE else "numpy") + (", follower" if follower else "") + (", COLREGs on" if colregs else "") + (f", unwinding: {first.candidates} candidates" if unwind else "")
-        + (f", helm hard over: {first.candidates} candidates" if hard else ""),
+        + (f", helm hard over: {first.candidates} candidates" if hard else "")
+        + (f", formation window: {slots} slots" if slots else ""),
         "step": step,
         "candidates": first.candidates,
         "median_ms": float(np.median(samples)) * 1e3,
@@ -149,6 +155,7 @@ def spawn(
     colregs: bool = False,
     unwind: bool = False,
     hard: bool = False,
+    slots: int = 0,
 ) -> dict:
     """Run `worker` in a fresh interpreter pinned to CPU 0 and read its JSON line."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=cache_dir)
@@ -157,7 +164,7 @@ def spawn(
         env["FLEET_NO_NUMBA"] = "1"
     cmd = [sys.executable, __file__, "--worker", str(step), "--decisions", str(decisions), "--warmup", str(warmup)]
     cmd += (["--follower"] if follower else []) + (["--colregs"] if colregs else []) + (["--unwind"] if unwind else [])
-    cmd += ["--hard"] if hard else []
+    cmd += (["--hard"] if hard else []) + (["--slots", str(slots)] if slots else [])
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -178,6 +185,7 @@ def main(decisions: int, warmup: int) -> int:
                 rows.append(spawn(step, True, decisions, warmup, step_cache, colregs=True))
                 rows.append(spawn(step, True, decisions, warmup, step_cache, True, unwind=True))
                 rows.append(spawn(step, True, decisions, warmup, step_cache, True, hard=True))
+                rows += [spawn(step, True, decisions, warmup, step_cache, slots=n) for n in (2, 29)]
             startup += [("numba, cold cache", cold), ("numba, warm cache", warm), ("numpy", plain)]
 
     print(
@@ -212,9 +220,10 @@ if __name__ == "__main__":
     parser.add_argument("--colregs", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--unwind", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--hard", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--slots", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker is not None:
         os.sched_setaffinity(0, {0})
-        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs, args.unwind, args.hard)))
+        print(json.dumps(worker(args.worker, args.decisions, args.warmup, args.follower, args.colregs, args.unwind, args.hard, args.slots)))
         sys.exit(0)
     sys.exit(main(args.decisions, args.warmup))

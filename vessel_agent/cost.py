@@ -218,11 +218,35 @@ def slot_speeds(traj: np.ndarray, offsets: np.ndarray, step: float) -> np.ndarra
     (the slots of `fleet.core.formation`, eq. 12-13, are rigid in the leader's frame);
     step: s between rollout points.
     """
-    turn = end_course(traj.reshape(-1, 9)).reshape(traj.shape[:2]) - end_course(traj[:, 0])[:, None]  # (K, S+1)
-    cos_t, sin_t = np.cos(turn)[:, :, None], np.sin(turn)[:, :, None]
-    sx = traj[:, :, None, X] + cos_t * offsets[None, None, :, 0] - sin_t * offsets[None, None, :, 1]
-    sy = traj[:, :, None, Y] + sin_t * offsets[None, None, :, 0] + cos_t * offsets[None, None, :, 1]
-    return np.hypot(np.diff(sx, axis=1), np.diff(sy, axis=1)) / step
+    course = np.arctan2(traj[:, :, V], np.maximum(traj[:, :, U], 1e-9)) + traj[:, :, PSI]  # (K, S+1), as `end_course`
+    turn = course - course[:, :1]
+    cos_t, sin_t = np.cos(turn), np.sin(turn)
+    # a step of the slot: the leader's step plus the offset's turn, (K, S) terms times (F,) offsets
+    dx, dy = np.diff(traj[:, :, X], axis=1), np.diff(traj[:, :, Y], axis=1)
+    dc, ds = np.diff(cos_t, axis=1), np.diff(sin_t, axis=1)
+    sx = dx[:, :, None] + dc[:, :, None] * offsets[:, 0] - ds[:, :, None] * offsets[:, 1]
+    sy = dy[:, :, None] + ds[:, :, None] * offsets[:, 0] + dc[:, :, None] * offsets[:, 1]
+    return np.sqrt(sx * sx + sy * sy) / step
+
+
+def hull(points: np.ndarray) -> np.ndarray:
+    """Indices of the corners of the convex hull of points (N, 2) (all of them for N <= 2;
+    points on an edge are not corners): Andrew's monotone chain."""
+    order = np.lexsort((points[:, 1], points[:, 0]))
+    if len(points) <= 2:
+        return order
+    chains = []
+    for seq in (order, order[::-1]):
+        chain: list[int] = []
+        for i in seq:
+            while len(chain) >= 2:
+                (ax, ay), (bx, by) = points[chain[-2]] - points[i], points[chain[-1]] - points[i]
+                if ax * by - ay * bx > 1e-9:  # a left turn: the corner stays
+                    break
+                chain.pop()
+            chain.append(int(i))
+        chains.append(chain[:-1])
+    return np.unique(np.array(chains[0] + chains[1], dtype=int))
 
 
 def formation_window(
@@ -249,7 +273,10 @@ def formation_window(
     """
     if len(offsets) == 0 or not keep.any():
         return keep
-    excess = np.maximum(slot_speeds(traj, offsets, step) - top[None, None, :], 0.0).max(axis=(1, 2))  # (K,)
+    # a slot's speed is convex in its offset (the norm of an affine map): among slots asked
+    # the same speed, only the corners of their convex hull can ask the most
+    corners = np.concatenate([np.flatnonzero(top == v)[hull(offsets[top == v])] for v in np.unique(top)])
+    excess = np.maximum(slot_speeds(traj, offsets[corners], step) - top[None, None, corners], 0.0).max(axis=(1, 2))  # (K,)
     inside = keep & (excess <= float(excess[keep].min()) + slack)
     return give_way(inside, keep, safety, clear)
 

@@ -72,3 +72,23 @@ def test_the_window_gives_way_to_a_hazard_but_not_to_a_far_obstacle():
     assert cost.formation_window(traj, offsets, np.array([11.0]), keep, hazard, STEP, clear=50.0).tolist() == [True, True]
     far = np.array([80.0, 120.0])  # 80 m is clear enough: the formation holds the leader to the straight
     assert cost.formation_window(traj, offsets, np.array([11.0]), keep, far, STEP, clear=50.0).tolist() == [True, False]
+
+
+def test_the_hull_keeps_the_corners_only():
+    square = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [1.0, 1.0], [1.0, 0.0]])
+    assert sorted(cost.hull(square).tolist()) == [0, 1, 2, 3]  # the centre and an edge's midpoint are not corners
+    assert sorted(cost.hull(square[:2]).tolist()) == [0, 1]
+    assert sorted(cost.hull(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]])).tolist()) == [0, 2]
+
+
+def test_the_window_over_the_hull_is_the_window_over_every_slot():
+    # a V of 29 slots against rollouts turning either way at many rates, two top speeds
+    rank, side = np.arange(29) // 2 + 1, np.where(np.arange(29) % 2, -1.0, 1.0)
+    offsets = np.c_[-70.0 * rank * np.cos(0.7), 70.0 * side * rank * np.sin(0.7)]
+    top = np.where(np.arange(29) < 10, 11.0, 10.0)
+    traj = arcs(list(np.linspace(-0.03, 0.03, 13)))
+    every = np.maximum(cost.slot_speeds(traj, offsets, STEP) - top, 0.0).max(axis=(1, 2))
+    keep = np.ones(len(traj), dtype=bool)
+    kept = cost.formation_window(traj, offsets, top, keep, np.full(len(traj), 200.0), STEP, slack=0.5)
+    assert kept.tolist() == (every <= every.min() + 0.5).tolist()
+    assert 0 < kept.sum() < len(traj)
