@@ -26,8 +26,9 @@ def signed(a: np.ndarray | float) -> np.ndarray:
 
 
 def end_course(end: np.ndarray) -> np.ndarray:
-    """Course through the water of each rollout's end state, rad: heading plus drift angle (K, 9) -> (K,)."""
-    return end[:, PSI] + np.arctan2(end[:, V], np.maximum(end[:, U], 1e-9))
+    """Course through the water of states, rad: heading plus drift angle, (..., 9) -> (...)
+    (each rollout's end state, (K, 9), or every state of the rollouts, (K, S+1, 9))."""
+    return end[..., PSI] + np.arctan2(end[..., V], np.maximum(end[..., U], 1e-9))
 
 
 def attainability(traj: np.ndarray, target: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
@@ -218,7 +219,7 @@ def slot_speeds(traj: np.ndarray, offsets: np.ndarray, step: float) -> np.ndarra
     (the slots of `fleet.core.formation`, eq. 12-13, are rigid in the leader's frame);
     step: s between rollout points.
     """
-    course = np.arctan2(traj[:, :, V], np.maximum(traj[:, :, U], 1e-9)) + traj[:, :, PSI]  # (K, S+1), as `end_course`
+    course = end_course(traj)  # (K, S+1)
     turn = course - course[:, :1]
     cos_t, sin_t = np.cos(turn), np.sin(turn)
     # a step of the slot: the leader's step plus the offset's turn, (K, S) terms times (F,) offsets
