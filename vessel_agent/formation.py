@@ -23,7 +23,7 @@ from fleet.core.formation import (
 from fleet.core.params import PD, Slot
 
 __all__ = [
-    "AIM_AHEAD", "PDState", "ahead_of", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
+    "AHEAD_RANGE", "AIM_AHEAD", "PDState", "ahead_of", "active_slots", "along_factor", "desired_position", "elect_leader", "frame", "hazard",
     "leader_rpm_limit", "leader_wait_rpm", "line_at", "line_distance", "line_unit", "pd_correction", "slot_error", "slot_position", "stagger", "sub_target", "transition",
 ]
 
@@ -119,6 +119,16 @@ def line_at(slot: Slot, unit: float | None) -> float:
 def hazard(clearance: float, d_r: float) -> float:
     """Xi = do / d_r in [0, 1]: 1 in open water, 0 at an obstacle's edge (sec. IV-B)."""
     return float(np.clip(clearance / d_r, 0.0, 1.0))
+
+
+# With `formation = "track"`, B is the least of the hazard at the follower and at its slot
+# now over d_r, and at its undeformed sub-target over this share of d_r. The sub-target lies
+# one horizon (about 140 m) ahead of the slot: judged over the whole d_r, as the paper has it,
+# the formation deforms some 15 s before any vessel is within d_r (head-on's follower 2 had
+# E_open 22.5 m from it); over 0.7 of it, the term still keeps the sub-target out of an
+# obstacle (B = 0 at its edge) and contracts the formation ahead of a field (over half,
+# Test one seed 94's follower 2 wedged). docs/paper-notes.md, "Eq. 17-18: deformation under hazard".
+AHEAD_RANGE = 0.7
 
 
 def leader_rpm_limit(follower_rpms: list[float], own_limit: float, margin: float) -> float:

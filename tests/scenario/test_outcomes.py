@@ -64,14 +64,16 @@ def test_another_seed_gives_another_field(run_scenario):
 
 @pytest.mark.parametrize(
     ("name", "bound"),
-    [("paper-test-2", 25.0), ("head-on", 30.0), ("wide-slots", 10.0), ("four-followers", 10.0), ("fleet-10", 10.0), ("fleet-30", 10.0)],
+    [("paper-test-2", 25.0), ("head-on", 15.0), ("wide-slots", 10.0), ("four-followers", 10.0), ("fleet-10", 10.0), ("fleet-30", 10.0)],
 )
 def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bound):
     # issue 10: before slot tracking, Test two's follower 2 had E_open 136 m, wide-slots'
     # follower 1 65 m (measured 21.1, 4.3 m after; bounds leave room for other seeds' noise).
     # Four-followers' rear rank since the wait that pays (fourteenth round): 3.4 / 4.2 m,
     # 36.7 / 119.8 m before it. The scaling files since the leader's formation window
-    # (fifteenth round): fleet-10's worst 13.2 -> 5.7 m, fleet-30's 30.5 -> 1.7 m.
+    # (fifteenth round): fleet-10's worst 13.2 -> 5.7 m, fleet-30's 30.5 -> 1.7 m. Head-on's
+    # follower 2 since the sub-target's hazard counts over half of d_r (sixteenth round):
+    # 22.5 -> 4.9 m (its open water is the stretch before the first field, 30-38 s).
     # Every follower must have open water to be judged in: a run with none would pass unjudged.
     result, _ = run_scenario(name)
     for vid, v in result["vessels"].items():

@@ -185,9 +185,9 @@ def test_a_wait_that_pays_in_open_water_is_free_of_the_budget():
     assert pilot.step(p, land, fast)[0].rpm_limit == 4000.0
 
 
-def follower_pilot(slot: Slot) -> pilot.Pilot:
+def follower_pilot(slot: Slot, c: Controller = C) -> pilot.Pilot:
     me = vessel("F", "follower", slot)
-    return pilot.Pilot(me, C, 1.0, base_slot=slot, fleet_goal=GOAL, fleet=(vessel("L", "leader"), me), leader_rpm=4000.0)
+    return pilot.Pilot(me, c, 1.0, base_slot=slot, fleet_goal=GOAL, fleet=(vessel("L", "leader"), me), leader_rpm=4000.0)
 
 
 def leader_at_100() -> Report:
@@ -234,6 +234,31 @@ def test_follower_sub_target_deforms_near_an_obstacle_eq_17_18():
     # across: 0.5 * 40 sin 60 = 17.3205
     # P_sub = (180 - 40, 0 + 17.3205) = (140, 17.3205)
     assert_allclose(out.target, [140.0, 17.3205], atol=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("ahead", "track", "paper"),
+    [
+        # the circle 170 m beyond the sub-target: 150 m from it, 225 m from the follower and its slot
+        (170.0, 1.0, 150.0 / 200.0),
+        # 80 m beyond: 60 m from the sub-target, 135 m from the follower and its slot
+        (80.0, 60.0 / 140.0, 60.0 / 200.0),
+    ],
+)
+def test_the_sub_target_deforms_the_formation_over_a_shorter_range(ahead, track, paper):
+    # Slot (40 m, 60 deg, k = 2) as above: the follower at desired (85, 34.641), its undeformed
+    # sub-target at (160, 34.641), one horizon ahead. A circle r = 20 straight ahead of it.
+    # "paper": B = min(Xi at the follower, Xi at the sub-target over d_r = 200 m).
+    # "track": B = min(Xi at the follower, at its slot, over d_r, and at the sub-target over
+    # 0.7 d_r = 140 m): the look-ahead alone deforms the formation only within 140 m of it.
+    slot = Slot(40.0, math.radians(60.0), 2)
+    side = 40.0 * math.sin(math.radians(60.0))
+    own = cruising(85.0, side, 3000.0)
+    obstacle = [[160.0 + ahead, side, 20.0, 0.0, 0.0]]
+    here = min((160.0 + ahead - 85.0 - 20.0) / 200.0, 1.0)  # the follower and its slot alike
+    for c, expected in ((C, min(here, track)), (PAPER, min(here, paper))):
+        out, _ = pilot.step(follower_pilot(slot, c), snap(10.0, own, "follower", (leader_at_100(),), obstacle), pilot.Memory())
+        assert out.hazard == pytest.approx(expected, abs=1e-9), c.formation
 
 
 def test_behind_land_the_reference_is_the_leaders_wake_run_along_at_its_speed():
