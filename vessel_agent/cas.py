@@ -187,6 +187,14 @@ def windows(
     return keep
 
 
+# A follower's end slot counts as reached in a rollout this share of `goal_radius` from it
+# (`cost.approach`). At the whole radius every rollout that touched the end area's edge
+# scored as there, and a follower could ease off tick by tick onto the edge and stop
+# there, 30.00 m off (fleet-30 seed 1's f07 with the leader aimed at its end area, tried
+# in the sixteenth round); half the radius sent dense-field's follower 1 round its slot.
+END_REACH = 0.75
+
+
 def decide(
     state: np.ndarray,
     last_command: tuple[float, float],
@@ -243,7 +251,7 @@ def decide(
     ships = near_traffic(traffic, state[:2], c.safety_range + reach) if traffic else []
     peers = near_peers(peers, state[:2], travel(reach, drift, c.horizon) + c.safety_range + own_radius, c.horizon)
     objective = terms.Objective.of(c, p, traffic=bool(ships))
-    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift, end_reach=c.goal_radius if end_slot else 0.0)
+    ctx = terms.Context(traj, cmds, times, *obstacle_tracks(near, times), *peer_tracks(peers, times), aim, own_radius, reference, drift=drift, end_reach=c.goal_radius * END_REACH if end_slot else 0.0)
     if ships:
         ctx = replace(ctx, **dict(zip(("traffic", "traffic_radii"), peer_tracks(ships, times), strict=True)))
     if objective.colregs:  # the target ships: moving obstacles (peers are never among them)

@@ -118,3 +118,20 @@ def test_an_exchange_is_stretched_to_the_change_rate_and_staggered():
     assert_allclose(one, [-120.0 * math.cos(math.radians(55.0)) - 20.0, 0.0], atol=1e-9)
     # at the ends no bulge: the slots themselves
     assert_allclose(core.desired_position("F1", a, tasks, t2, np.zeros(2), 0.0, c), core.slot_position(np.zeros(2), 0.0, b), atol=1e-9)
+
+
+def test_an_end_slot_counts_as_reached_well_inside_the_end_area():
+    # Two rollouts heading east for an end slot at the origin: A eases off and ends 29 m short
+    # (inside the 30 m end area, but only just), B goes on to 20 m short. At the whole radius
+    # both scored as there, and a follower could creep onto the area's edge and stop on it,
+    # tick after tick; at END_REACH (0.75) of it only B has nothing to go.
+    from vessel_agent import cas
+
+    reach = Controller().goal_radius * cas.END_REACH
+    assert reach == pytest.approx(22.5)
+    traj = np.zeros((2, 3, 9))
+    traj[0, :, 0], traj[1, :, 0] = [-40.0, -32.0, -29.0], [-40.0, -30.0, -20.0]
+    circles = ((0.0, 20.0), (10.0, 10.0))
+    a, b = cost.approach(traj, np.zeros(2), reach, circles, 30.0)
+    assert b == 1.0 and a < b
+    assert_allclose(cost.approach(traj, np.zeros(2), 30.0, circles, 30.0), [1.0, 1.0])
