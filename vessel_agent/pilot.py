@@ -279,15 +279,14 @@ def slot_target(
         return desired, here, memory.pd, True, None, False
     ahead_stagger = formation.stagger(est.ahead_course, after, c)
     nominal = formation.transition(place(before, 1.0, np.zeros(2)), place(after, 1.0, np.zeros(2)), snap.t, t1, t2, *ahead_stagger)
-    ahead = float(geometry.clearance(nominal, circles)[0])
+    slot_gap, ahead = (float(d) for d in geometry.clearance(np.stack([desired, nominal]), circles))
     on = None  # "paper": pd_correction's own gate on B
     if c.formation != "track":
         b = min(here, formation.hazard(ahead, c.safety_range))
     else:
         # the slot's own hazard, and the sub-target's over a shorter range: it lies a horizon
         # ahead, and over the whole d_r it deforms the formation that much early
-        slot_here = formation.hazard(float(geometry.clearance(desired, circles)[0]), c.safety_range)
-        b = min(here, slot_here, formation.hazard(ahead, formation.AHEAD_RANGE * c.safety_range))
+        b = min(here, formation.hazard(slot_gap, c.safety_range), formation.hazard(ahead, formation.AHEAD_RANGE * c.safety_range))
         b = subtarget.hazard(b, memory.aim, snap.t, c.pd.hazard_release)
         on = subtarget.gate(b, memory.aim, c.pd.hazard_gate, c.pd.gate_band)
     error = formation.slot_error(own, desired, est.course)

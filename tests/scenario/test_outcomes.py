@@ -72,8 +72,8 @@ def test_formation_is_kept_in_open_water_beyond_test_one(run_scenario, name, bou
     # Four-followers' rear rank since the wait that pays (fourteenth round): 3.4 / 4.2 m,
     # 36.7 / 119.8 m before it. The scaling files since the leader's formation window
     # (fifteenth round): fleet-10's worst 13.2 -> 5.7 m, fleet-30's 30.5 -> 1.7 m. Head-on's
-    # follower 2 since the sub-target's hazard counts over half of d_r (sixteenth round):
-    # 22.5 -> 4.9 m (its open water is the stretch before the first field, 30-38 s).
+    # follower 2 since the sub-target's hazard counts over 0.7 of d_r (sixteenth round):
+    # 22.5 -> 7.3 m (its open water is the stretch before the first field, 30-38 s).
     # Every follower must have open water to be judged in: a run with none would pass unjudged.
     result, _ = run_scenario(name)
     for vid, v in result["vessels"].items():
